@@ -1,0 +1,104 @@
+"""The paper's tasks as gymnasium ids (registered on import) and the MiniGrid observation processing.
+
+Importing this package is cheap and never needs minigrid, torch, mujoco or gymnasium-robotics: the ids are registered
+with string entry points and the heavier classes are imported on first attribute access. See ``README.md`` here.
+
+=================================  =========================================================  ==============
+id                                 env                                                        paper
+=================================  =========================================================  ==============
+``Primitives-Pickup-v0``           MiniGrid Pickup (A), Dict obs, tokenised mission          appendix C
+``Primitives-Unlock-v0``           MiniGrid Unlock (B)                                        appendix C
+``Primitives-UnlockPickup-v0``     MiniGrid UnlockPickup (C)                                  appendix C
+``Primitives-FourRooms-v0/1/2``    Four-rooms, 2 / 4 / 8 hidden goals                         appendix E
+``Primitives-MovingBandits-v0``    2D moving bandits                                          appendix D
+``Primitives-AntArena-v0``         ant, open arena, motion reward (phase 1)                   appendix F
+``Primitives-AntCross3-v0``        ant cross maze, 3 goals                                    appendix F
+``Primitives-AntCross10-v0``       ant cross maze, 10 goals                                   appendix F
+=================================  =========================================================  ==============
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from gymnasium.envs.registration import register, registry
+
+from sb3_primitives.envs.bandits import MovingBanditsEnv
+from sb3_primitives.envs.fourrooms import FOUR_ROOMS_GOALS, FOUR_ROOMS_LAYOUT, FourRoomsEnv
+
+_PKG = "sb3_primitives.envs"
+
+# name -> module, imported on first access (PEP 562)
+_LAZY = {
+    "MISSION_VOCAB": "minigrid",
+    "MissionTokenWrapper": "minigrid",
+    "ChannelsFirstImageWrapper": "minigrid",
+    "PickupEnv": "minigrid",
+    "UnlockEnv": "minigrid",
+    "UnlockPickupEnv": "minigrid",
+    "make_minigrid_env": "minigrid",
+    "MiniGridFeaturesExtractor": "extractors",
+    "LinearGRU": "extractors",
+    "AntArenaEnv": "antarena",
+    "AntCrossMazeEnv": "antmaze",
+    "CROSS_MAZE": "antmaze",
+}
+
+ENV_IDS: tuple[str, ...] = (
+    "Primitives-Pickup-v0",
+    "Primitives-Unlock-v0",
+    "Primitives-UnlockPickup-v0",
+    "Primitives-FourRooms-v0",
+    "Primitives-FourRooms-v1",
+    "Primitives-FourRooms-v2",
+    "Primitives-MovingBandits-v0",
+    "Primitives-AntArena-v0",
+    "Primitives-AntCross3-v0",
+    "Primitives-AntCross10-v0",
+)
+MINIGRID_IDS = ENV_IDS[:3]
+ANT_IDS = ENV_IDS[7:]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{_PKG}.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _register(env_id: str, entry_point: str, **kwargs: Any) -> None:
+    if env_id not in registry:
+        register(id=env_id, entry_point=entry_point, **kwargs)
+
+
+def register_envs() -> None:
+    """Register every id (idempotent; done on import)."""
+    # MiniGrid: the 500-step limit is minigrid's max_steps (not a TimeLimit), appendix C
+    for env_id, task in zip(MINIGRID_IDS, ("pickup", "unlock", "unlockpickup"), strict=True):
+        _register(env_id, f"{_PKG}.minigrid:make_minigrid_env", kwargs={"task": task})
+    # Four-rooms: the 300-step limit is inside the env (so is_success is set on timeouts), appendix E
+    for version, num_goals in enumerate((2, 4, 8)):
+        _register(f"Primitives-FourRooms-v{version}", f"{_PKG}.fourrooms:FourRoomsEnv", kwargs={"num_goals": num_goals})
+    _register("Primitives-MovingBandits-v0", f"{_PKG}.bandits:MovingBanditsEnv")
+    # AntMaze: 500 steps, the paper's default time limit; classes import mujoco / gymnasium-robotics lazily
+    _register("Primitives-AntArena-v0", f"{_PKG}.antarena:AntArenaEnv", max_episode_steps=500)
+    _register("Primitives-AntCross3-v0", f"{_PKG}.antmaze:AntCrossMazeEnv", max_episode_steps=500, kwargs={"num_goals": 3})
+    _register("Primitives-AntCross10-v0", f"{_PKG}.antmaze:AntCrossMazeEnv", max_episode_steps=500, kwargs={"num_goals": 10})
+
+
+register_envs()
+
+__all__ = [
+    "ANT_IDS",
+    "ENV_IDS",
+    "FOUR_ROOMS_GOALS",
+    "FOUR_ROOMS_LAYOUT",
+    "MINIGRID_IDS",
+    "MovingBanditsEnv",
+    "FourRoomsEnv",
+    "register_envs",
+    *_LAZY,
+]

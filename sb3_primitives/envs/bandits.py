@@ -1,0 +1,124 @@
+"""2D moving bandits (paper appendix D; MLSH's ``MovementBandits``, Frans et al. 2018).
+
+The agent starts at the centre of a square world and sees its own position and two random points; one of them,
+hidden, is the correct one. The geometry follows MLSH's ``movement_bandits`` env (openai/mlsh, ``test_envs``):
+
+- world ``[0, 400]^2`` (``world_size``; the other lengths scale with it), start ``(200, 200)``, points drawn uniformly in ``[26, 350]^2``,
+- step size 20, position clipped to ``[27, 350]`` (MLSH's clip),
+- reward 1 on every step whose position is strictly within distance 50 of the correct point, else 0,
+- 50 steps (appendix D), never terminated early.
+
+Observation: the 6 numbers ``(agent_x, agent_y, p0_x, p0_y, p1_x, p1_y)`` divided by the world size (so in [0, 1]),
+``float32`` (MLSH feeds raw coordinates; scaling only helps the network). Actions: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
+(MLSH's order). ``info["is_success"]`` on the last step: whether the agent was ever within the radius of the correct
+point during the episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+# action -> (dx, dy) in units of step_size; MLSH order: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
+_MOVES = np.array([(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
+
+
+def _check_positive(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value > 0:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
+    """
+    2D moving bandits: walk to the correct one of two observed points (paper appendix D).
+
+    :param max_steps: episode length (paper: 50); the episode is truncated, never terminated
+    :param step_size: distance moved per action (MLSH: 20)
+    :param goal_radius: reward 1 while the distance to the correct point is below this (MLSH: 50)
+    :param world_size: side of the square world; also the observation scale (MLSH: 400)
+    :param num_points: number of observed points (paper: 2); the observation has ``2 + 2 * num_points`` entries
+    :param render_mode: ``None`` or ``"rgb_array"`` (a ``(100, 100, 3)`` picture; SB3's ``make_vec_env`` asks for it)
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        max_steps: int = 50,
+        step_size: float = 20.0,
+        goal_radius: float = 50.0,
+        world_size: float = 400.0,
+        num_points: int = 2,
+        render_mode: str | None = None,
+    ) -> None:
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+        if isinstance(num_points, bool) or not isinstance(num_points, (int, np.integer)) or num_points < 1:
+            raise ValueError(f"num_points must be a positive int, got {num_points!r}")
+        self.step_size = _check_positive("step_size", step_size)
+        self.goal_radius = _check_positive("goal_radius", goal_radius)
+        self.world_size = _check_positive("world_size", world_size)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.max_steps = int(max_steps)
+        self.num_points = int(num_points)
+        # MLSH (world 400): points randint(26, 350), agent clipped to [27, 350]; scaled with world_size
+        scale = self.world_size / 400.0
+        self.point_low, self.low, self.high = 26.0 * scale, 27.0 * scale, 350.0 * scale
+        self.start = np.full(2, self.world_size / 2.0)
+
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(2 + 2 * self.num_points,), dtype=np.float32)
+        self.action_space = spaces.Discrete(5)
+        self.pos = self.start.copy()
+        self.points = np.zeros((self.num_points, 2))
+        self.correct = 0
+        self.step_count = 0
+        self.reached = False
+
+    def _obs(self) -> np.ndarray:
+        return (np.concatenate((self.pos, self.points.ravel())) / self.world_size).astype(np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.pos = self.start.copy()
+        self.points = self.np_random.uniform(self.point_low, self.high, size=(self.num_points, 2))
+        self.correct = int(self.np_random.integers(self.num_points))
+        self.step_count = 0
+        self.reached = False
+        return self._obs(), {"correct_point": self.correct}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        action = int(action)
+        if not 0 <= action < 5:
+            raise ValueError(f"action must be in [0, 5), got {action}")
+        self.pos = np.clip(self.pos + self.step_size * _MOVES[action], self.low, self.high)
+        self.step_count += 1
+        diff = self.pos - self.points[self.correct]
+        close = diff[0] * diff[0] + diff[1] * diff[1] < self.goal_radius * self.goal_radius
+        self.reached = self.reached or bool(close)
+        truncated = self.step_count >= self.max_steps
+        info: dict[str, Any] = {}
+        if truncated:
+            info["is_success"] = self.reached
+        return self._obs(), float(close), False, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        side = 100
+        img = np.full((side, side, 3), 255, dtype=np.uint8)
+        yy, xx = np.mgrid[0:side, 0:side]
+
+        def disc(center: np.ndarray, radius: float, color: tuple[int, int, int]) -> None:
+            cx, cy = center / self.world_size * side
+            img[(xx - cx) ** 2 + (yy - cy) ** 2 <= (radius / self.world_size * side) ** 2] = color
+
+        for i, point in enumerate(self.points):
+            disc(point, self.goal_radius, (0, 180, 0) if i == self.correct else (180, 180, 180))
+        disc(self.pos, self.step_size / 2, (200, 0, 0))
+        return img

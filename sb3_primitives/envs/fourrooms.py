@@ -1,0 +1,167 @@
+"""Four-rooms gridworld (paper appendix E; Sutton, Precup & Singh 1999).
+
+The classic 13x13 map (walls included) used by option-critic and MLSH: an 11x11 interior split into four rooms joined
+by four hallways, 104 free cells.
+
+- Observation: one-hot of the agent's cell id, ``Box(0, 1, (104,), float32)``. The goal is not observed (appendix E).
+- Actions: 0 up, 1 down, 2 left, 3 right. The chosen action is executed with probability 2/3, otherwise one of the
+  other three, uniformly (1/9 each), drawn from ``self.np_random``. A move into a wall leaves the agent in place.
+- Goal: drawn uniformly at reset from a fixed set of 2 / 4 / 8 cells (``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2``).
+  The paper does not list the cells: we use two opposite room corners (v0), all four far room corners (v1) and those
+  plus the four room centres (v2), so each set contains the previous one.
+- Start: uniform over the free cells other than the goal.
+- Reward 1 on reaching the goal (``terminated``), 0 otherwise; the 300-step limit (appendix E) is handled here, not by
+  a ``TimeLimit`` wrapper, so that ``info["is_success"]`` can be set on the timeout step too.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+FOUR_ROOMS_LAYOUT = """\
+wwwwwwwwwwwww
+w     w     w
+w     w     w
+w           w
+w     w     w
+w     w     w
+ww wwww     w
+w     www www
+w     w     w
+w     w     w
+w           w
+w     w     w
+wwwwwwwwwwwww"""
+
+# (row, col) in the 13x13 map. Each set extends the previous one (continual-learning curriculum, appendix E).
+FOUR_ROOMS_GOALS: dict[int, tuple[tuple[int, int], ...]] = {
+    2: ((1, 1), (11, 11)),
+    4: ((1, 1), (11, 11), (1, 11), (11, 1)),
+    8: ((1, 1), (11, 11), (1, 11), (11, 1), (3, 3), (3, 9), (9, 3), (9, 9)),
+}
+
+# up, down, left, right as (d_row, d_col)
+_MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)], dtype=np.int64)
+
+
+def _parse_layout(layout: str) -> np.ndarray:
+    rows = layout.splitlines()
+    if len({len(r) for r in rows}) != 1:
+        raise ValueError("layout: all rows must have the same length")
+    if not set("".join(rows)) <= {"w", " "}:
+        raise ValueError("layout: only 'w' (wall) and ' ' (free) are allowed")
+    return np.array([[c == "w" for c in r] for r in rows], dtype=bool)
+
+
+class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
+    """
+    Four-rooms navigation to a hidden goal drawn from a fixed set (paper appendix E).
+
+    :param num_goals: size of the goal set: 2 (v0), 4 (v1) or 8 (v2); ignored when ``goals`` is given
+    :param goals: explicit goal cells as (row, col) pairs in the 13x13 map (overrides ``num_goals``)
+    :param max_steps: time limit; the episode is truncated after this many steps (paper: 300)
+    :param success_prob: probability that the chosen action is executed (paper: 2/3); otherwise one of the
+        other three actions is executed uniformly
+    :param render_mode: ``None``, ``"ansi"`` (text picture) or ``"rgb_array"`` (``(13 * 8, 13 * 8, 3)`` uint8; SB3's
+        ``make_vec_env`` asks for it)
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        num_goals: int = 2,
+        goals: tuple[tuple[int, int], ...] | None = None,
+        max_steps: int = 300,
+        success_prob: float = 2.0 / 3.0,
+        render_mode: str | None = None,
+    ) -> None:
+        self._walls = _parse_layout(FOUR_ROOMS_LAYOUT)
+        free = np.argwhere(~self._walls)
+        self.cells = [tuple(int(v) for v in rc) for rc in free]  # state id -> (row, col), row-major
+        self.cell_to_state = {rc: i for i, rc in enumerate(self.cells)}
+        self.n_states = len(self.cells)
+
+        if goals is None:
+            if num_goals not in FOUR_ROOMS_GOALS:
+                raise ValueError(f"num_goals must be one of {sorted(FOUR_ROOMS_GOALS)} (or pass goals=...), got {num_goals!r}")
+            goals = FOUR_ROOMS_GOALS[num_goals]
+        goals = tuple(tuple(int(v) for v in g) for g in goals)
+        if len(goals) == 0:
+            raise ValueError("goals must contain at least one cell")
+        for g in goals:
+            if len(g) != 2 or g not in self.cell_to_state:
+                raise ValueError(f"goals: {g!r} is not a free (row, col) cell of the four-rooms map")
+        if len(set(goals)) != len(goals):
+            raise ValueError(f"goals must be distinct, got {goals!r}")
+        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
+            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+        if not 0.0 <= float(success_prob) <= 1.0:
+            raise ValueError(f"success_prob must be in [0, 1], got {success_prob!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+
+        self.goals = goals
+        self.goal_states = np.array([self.cell_to_state[g] for g in goals], dtype=np.int64)
+        self.max_steps = int(max_steps)
+        self.success_prob = float(success_prob)
+        self.render_mode = render_mode
+
+        # Transition table: next_state[s, a] (moving into a wall keeps the state).
+        self._next = np.empty((self.n_states, 4), dtype=np.int64)
+        for s, (r, c) in enumerate(self.cells):
+            for a, (dr, dc) in enumerate(_MOVES):
+                nxt = (r + int(dr), c + int(dc))
+                self._next[s, a] = self.cell_to_state.get(nxt, s)
+        self._eye = np.eye(self.n_states, dtype=np.float32)
+
+        self.observation_space = spaces.Box(0.0, 1.0, shape=(self.n_states,), dtype=np.float32)
+        self.action_space = spaces.Discrete(4)
+        self.state = 0
+        self.goal_state = int(self.goal_states[0])
+        self.step_count = 0
+
+    def _obs(self) -> np.ndarray:
+        return self._eye[self.state].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.goal_state = int(self.goal_states[self.np_random.integers(len(self.goal_states))])
+        # uniform over the other 103 cells
+        start = int(self.np_random.integers(self.n_states - 1))
+        self.state = start + (start >= self.goal_state)
+        self.step_count = 0
+        return self._obs(), {"goal": self.cells[self.goal_state]}
+
+    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        action = int(action)
+        if not 0 <= action < 4:
+            raise ValueError(f"action must be in [0, 4), got {action}")
+        # paper, 'Additional results: Four-rooms': executed w.p. 2/3, else one of the 3 others uniformly
+        if self.np_random.random() >= self.success_prob:
+            action = (action + 1 + int(self.np_random.integers(3))) % 4
+        self.state = int(self._next[self.state, action])
+        self.step_count += 1
+        terminated = self.state == self.goal_state
+        truncated = not terminated and self.step_count >= self.max_steps
+        info: dict[str, Any] = {}
+        if terminated or truncated:
+            info["is_success"] = terminated
+        return self._obs(), float(terminated), terminated, truncated, info
+
+    def render(self) -> str | np.ndarray | None:
+        if self.render_mode == "ansi":
+            chars = np.where(self._walls, "w", " ").astype("<U1")
+            chars[self.cells[self.goal_state]] = "G"
+            chars[self.cells[self.state]] = "A"
+            return "\n".join("".join(row) for row in chars)
+        if self.render_mode == "rgb_array":
+            img = np.where(self._walls[..., None], np.uint8(80), np.uint8(255)).repeat(3, axis=-1)
+            img[self.cells[self.goal_state]] = (0, 200, 0)
+            img[self.cells[self.state]] = (200, 0, 0)
+            return img.repeat(8, axis=0).repeat(8, axis=1)
+        return None
