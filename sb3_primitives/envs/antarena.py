@@ -34,7 +34,9 @@ class AntArenaEnv(AntEnv):
         ``terminate_when_unhealthy``, ``render_mode``; ``exclude_current_positions_from_observation`` is fixed to True
     """
 
-    def __init__(self, motion_reward_weight: float = 1.0, include_cfrc_ext_in_observation: bool = False, **kwargs: Any) -> None:
+    def __init__(
+        self, motion_reward_weight: float = 1.0, include_cfrc_ext_in_observation: bool = False, **kwargs: Any
+    ) -> None:
         if isinstance(motion_reward_weight, bool) or not isinstance(motion_reward_weight, (int, float)):
             raise TypeError(f"motion_reward_weight must be a number, got {type(motion_reward_weight).__name__}")
         if not isinstance(include_cfrc_ext_in_observation, bool):

@@ -125,8 +125,10 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(f"reward_type must be 'sparse' or 'dense', got {reward_type!r}")
         if goal_observation not in ("relative", "absolute"):
             raise ValueError(f"goal_observation must be 'relative' or 'absolute', got {goal_observation!r}")
-        if isinstance(position_noise_range, bool) or not isinstance(position_noise_range, (int, float)) or not (
-            0.0 <= position_noise_range < 0.5
+        if (
+            isinstance(position_noise_range, bool)
+            or not isinstance(position_noise_range, (int, float))
+            or not (0.0 <= position_noise_range < 0.5)
         ):
             raise ValueError(f"position_noise_range must be in [0, 0.5) cells, got {position_noise_range!r}")
         if not isinstance(terminate_when_unhealthy, bool):

@@ -3,7 +3,8 @@
 The agent starts at the centre of a square world and sees its own position and two random points; one of them,
 hidden, is the correct one. The geometry follows MLSH's ``movement_bandits`` env (openai/mlsh, ``test_envs``):
 
-- world ``[0, 400]^2`` (``world_size``; the other lengths scale with it), start ``(200, 200)``, points drawn uniformly in ``[26, 350]^2``,
+- world ``[0, 400]^2`` (``world_size``; the other lengths scale with it), start ``(200, 200)``,
+  points drawn uniformly in ``[26, 350]^2``,
 - step size 20, position clipped to ``[27, 350]`` (MLSH's clip),
 - reward 1 on every step whose position is strictly within distance 50 of the correct point, else 0,
 - 50 steps (appendix D), never terminated early.
@@ -22,12 +23,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_primitives.envs._checks import check_positive_int, is_number
+
 # action -> (dx, dy) in units of step_size; MLSH order: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
 _MOVES = np.array([(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
 
 
 def _check_positive(name: str, value: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not value > 0:
+    if not is_number(value) or not value > 0:
         raise ValueError(f"{name} must be a positive number, got {value!r}")
     return float(value)
 
@@ -55,10 +58,8 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         num_points: int = 2,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
-        if isinstance(num_points, bool) or not isinstance(num_points, (int, np.integer)) or num_points < 1:
-            raise ValueError(f"num_points must be a positive int, got {num_points!r}")
+        check_positive_int("max_steps", max_steps)
+        check_positive_int("num_points", num_points)
         self.step_size = _check_positive("step_size", step_size)
         self.goal_radius = _check_positive("goal_radius", goal_radius)
         self.world_size = _check_positive("world_size", world_size)

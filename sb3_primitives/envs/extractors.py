@@ -87,14 +87,17 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
             raise TypeError(f"observation_space must be a spaces.Dict, got {type(observation_space).__name__}")
         for key in ("image", "mission"):
             if key not in observation_space.spaces:
-                raise ValueError(f"observation_space needs an {key!r} entry (use make_minigrid_env / gym.make('Primitives-...'))")
+                raise ValueError(f"observation_space needs an {key!r} entry (use make_minigrid_env or a Primitives-* id)")
         image_space, mission_space = observation_space["image"], observation_space["mission"]
         if not isinstance(image_space, spaces.Box) or len(image_space.shape) != 3 or image_space.shape[0] != 3:
             raise ValueError(
-                f"observation_space['image'] must be a channels-first (3, V, V) Box (ChannelsFirstImageWrapper), got {image_space}"
+                f"observation_space['image'] must be a channels-first (3, V, V) Box (ChannelsFirstImageWrapper), "
+                f"got {image_space}"
             )
         if not isinstance(mission_space, spaces.Box) or len(mission_space.shape) != 1:
-            raise ValueError(f"observation_space['mission'] must be a 1-D Box of word ids (MissionTokenWrapper), got {mission_space}")
+            raise ValueError(
+                f"observation_space['mission'] must be a 1-D Box of ids (MissionTokenWrapper), got {mission_space}"
+            )
         if len(cnn_channels) == 0 or any(int(c) < 1 for c in cnn_channels):
             raise ValueError(f"cnn_channels must be positive ints, got {cnn_channels!r}")
         side = image_space.shape[1]
@@ -103,8 +106,9 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
         if embedding_dim < 1 or gru_hidden < 1:
             raise ValueError(f"embedding_dim and gru_hidden must be positive, got {embedding_dim}, {gru_hidden}")
         has_direction = "direction" in observation_space.spaces
-        if has_direction and not (isinstance(observation_space["direction"], spaces.Discrete) and observation_space["direction"].n == 4):
-            raise ValueError(f"observation_space['direction'] must be Discrete(4), got {observation_space['direction']}")
+        direction_space = observation_space.spaces.get("direction")
+        if has_direction and not (isinstance(direction_space, spaces.Discrete) and direction_space.n == 4):
+            raise ValueError(f"observation_space['direction'] must be Discrete(4), got {direction_space}")
 
         layers: list[nn.Module] = []
         in_ch = 3
@@ -126,8 +130,8 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
 
     def forward(self, observations: dict[str, th.Tensor]) -> th.Tensor:
         image = self.cnn(observations["image"].float())
-        tokens = observations["mission"].round().long() if observations["mission"].is_floating_point() else observations["mission"]
-        tokens = tokens.long()
+        tokens = observations["mission"]
+        tokens = (tokens.round() if tokens.is_floating_point() else tokens).long()  # SB3 hands the Box ids as floats
         mission = self.gru(self.embedding(tokens), tokens != 0)
         parts = [image, mission]
         if self.has_direction:

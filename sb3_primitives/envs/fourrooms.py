@@ -22,6 +22,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from sb3_primitives.envs._checks import check_positive_int
+
 FOUR_ROOMS_LAYOUT = """\
 wwwwwwwwwwwww
 w     w     w
@@ -98,8 +100,7 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
                 raise ValueError(f"goals: {g!r} is not a free (row, col) cell of the four-rooms map")
         if len(set(goals)) != len(goals):
             raise ValueError(f"goals must be distinct, got {goals!r}")
-        if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-            raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+        check_positive_int("max_steps", max_steps)
         if not 0.0 <= float(success_prob) <= 1.0:
             raise ValueError(f"success_prob must be in [0, 1], got {success_prob!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

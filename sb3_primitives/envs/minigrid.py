@@ -47,6 +47,8 @@ from minigrid.envs.fetch import FetchEnv
 from minigrid.envs.unlock import UnlockEnv as _MiniGridUnlockEnv
 from minigrid.envs.unlockpickup import UnlockPickupEnv as _MiniGridUnlockPickupEnv
 
+from sb3_primitives.envs._checks import check_positive_int, is_int
+
 PAD_TOKEN = "<pad>"
 
 # ONE vocabulary for all tasks (appendix C: "a shared vocabulary"). Append only, never reorder: ids are part of
@@ -97,10 +99,11 @@ class _PaperRewardMixin:
 
 
 def _check_common(view_size: int, max_steps: int, decay_reward: bool) -> None:
-    if isinstance(view_size, bool) or not isinstance(view_size, (int, np.integer)) or view_size < 3 or view_size % 2 == 0:
-        raise ValueError(f"view_size must be an odd int >= 3 (minigrid's rule; the paper's 4 is impossible), got {view_size!r}")
-    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1:
-        raise ValueError(f"max_steps must be a positive int, got {max_steps!r}")
+    if not is_int(view_size) or view_size < 3 or view_size % 2 == 0:
+        raise ValueError(
+            f"view_size must be an odd int >= 3 (minigrid's rule; the paper's 4 is not allowed), got {view_size!r}"
+        )
+    check_positive_int("max_steps", max_steps)
     if not isinstance(decay_reward, bool):
         raise TypeError(f"decay_reward must be a bool, got {type(decay_reward).__name__}")
 
@@ -131,9 +134,9 @@ class PickupEnv(_PaperRewardMixin, FetchEnv):
         **kwargs: Any,
     ) -> None:
         _check_common(view_size, max_steps, decay_reward)
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 4:
+        if not is_int(size) or size < 4:
             raise ValueError(f"size must be an int >= 4, got {size!r}")
-        if isinstance(num_objs, bool) or not isinstance(num_objs, (int, np.integer)) or not 1 <= num_objs <= (size - 2) ** 2 - 1:
+        if not is_int(num_objs) or not 1 <= num_objs <= (size - 2) ** 2 - 1:
             raise ValueError(f"num_objs must be an int in [1, {(size - 2) ** 2 - 1}] for size={size}, got {num_objs!r}")
         obj_types = tuple(obj_types)
         if not obj_types or len(set(obj_types)) != len(obj_types) or not set(obj_types) <= set(self._OBJ_CLASSES):
@@ -212,8 +215,7 @@ class MissionTokenWrapper(gym.ObservationWrapper):
         super().__init__(env)
         if not isinstance(env.observation_space, spaces.Dict) or "mission" not in env.observation_space.spaces:
             raise TypeError(f"env must have a Dict observation space with a 'mission' key, got {env.observation_space}")
-        if isinstance(max_len, bool) or not isinstance(max_len, (int, np.integer)) or max_len < 1:
-            raise ValueError(f"max_len must be a positive int, got {max_len!r}")
+        check_positive_int("max_len", max_len)
         if vocabulary is not None:
             vocabulary = tuple(vocabulary)
             if len(vocabulary) < 2 or vocabulary[0] != PAD_TOKEN or len(set(vocabulary)) != len(vocabulary):
