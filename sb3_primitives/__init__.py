@@ -1,0 +1,38 @@
+"""sb3-primitives: competitive ensembles of information-constrained primitives for Stable-Baselines3."""
+
+from sb3_primitives.a2c import PrimitivesA2C
+from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.policies import (
+    CnnPolicy,
+    InfoBottleneckEnsembleCnnPolicy,
+    InfoBottleneckEnsemblePolicy,
+    MlpPolicy,
+    MultiInputInfoBottleneckEnsemblePolicy,
+    MultiInputPolicy,
+)
+from sb3_primitives.ppo import PrimitivesPPO
+
+try:  # register the paper's environments (sb3_primitives/envs)
+    import sb3_primitives.envs  # noqa: F401
+except ImportError:  # pragma: no cover - the envs package is optional at import time
+    pass
+
+PPO = PrimitivesPPO
+A2C = PrimitivesA2C
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "A2C",
+    "PPO",
+    "CnnPolicy",
+    "InfoBottleneckEnsembleCnnPolicy",
+    "InfoBottleneckEnsemblePolicy",
+    "MlpPolicy",
+    "MultiInputInfoBottleneckEnsemblePolicy",
+    "MultiInputPolicy",
+    "PrimitivesA2C",
+    "PrimitivesDictRolloutBuffer",
+    "PrimitivesPPO",
+    "PrimitivesRolloutBuffer",
+]

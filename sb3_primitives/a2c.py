@@ -1,0 +1,133 @@
+"""PrimitivesA2C: SB3's A2C with the competitive information-bottleneck update (the paper's main algorithm, §3.4)."""
+
+from typing import Any, ClassVar, TypeVar
+
+import torch as th
+from stable_baselines3 import A2C as SB3A2C
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+
+from sb3_primitives.losses import a2c_surrogate
+from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
+from sb3_primitives.policies import (
+    InfoBottleneckEnsembleCnnPolicy,
+    InfoBottleneckEnsemblePolicy,
+    MultiInputInfoBottleneckEnsemblePolicy,
+)
+
+SelfPrimitivesA2C = TypeVar("SelfPrimitivesA2C", bound="PrimitivesA2C")
+
+
+class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
+    """
+    Advantage Actor Critic with competitive ensembles of information-constrained primitives.
+
+    Takes every argument of ``stable_baselines3.A2C`` (same meaning, same defaults: RMSprop), plus:
+
+    :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5; grid {0.001, 0.005, 0.009})
+    :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3; same grid)
+    :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
+    :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
+
+    The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": InfoBottleneckEnsemblePolicy,
+        "CnnPolicy": InfoBottleneckEnsembleCnnPolicy,
+        "MultiInputPolicy": MultiInputInfoBottleneckEnsemblePolicy,
+        "InfoBottleneckEnsemblePolicy": InfoBottleneckEnsemblePolicy,
+    }
+    # A2C: one gradient step on the whole rollout, no clipping, no early stopping.
+    target_kl = None
+
+    def __init__(
+        self,
+        policy: str | type[InfoBottleneckEnsemblePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 7e-4,
+        n_steps: int = 5,
+        gamma: float = 0.99,
+        gae_lambda: float = 1.0,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        rms_prop_eps: float = 1e-5,
+        use_rms_prop: bool = True,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        normalize_advantage: bool = False,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        beta_ind: float = 0.005,
+        beta_reg: float = 0.005,
+        reward_split: bool = True,
+        reward_share_coef: float = 1.0,
+        _init_setup_model: bool = True,
+    ):
+        if use_sde:
+            raise ValueError("use_sde=True is not supported by PrimitivesA2C: use use_sde=False")
+        self._init_primitives(beta_ind, beta_reg, reward_split, reward_share_coef)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            rms_prop_eps=rms_prop_eps,
+            use_rms_prop=use_rms_prop,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            normalize_advantage=normalize_advantage,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+
+    @property
+    def _n_train_epochs(self) -> int:
+        return 1
+
+    @property
+    def _train_batch_size(self) -> int | None:
+        return None
+
+    def _policy_loss(
+        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None
+    ) -> tuple[th.Tensor, th.Tensor | None]:
+        return a2c_surrogate(log_prob_k, advantages_k), None
+
+    def learn(
+        self: SelfPrimitivesA2C,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 100,
+        tb_log_name: str = "PrimitivesA2C",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfPrimitivesA2C:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )

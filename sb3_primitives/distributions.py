@@ -1,0 +1,211 @@
+"""Action distributions of an ensemble of primitives (DESIGN.md §1).
+
+Each primitive's decoder ``pi_k(a | z_k)`` is one of SB3's own distributions (Categorical, MultiCategorical,
+Bernoulli, diagonal Gaussian), evaluated for all primitives at once on a ``(batch * K)`` flattened batch. The ensemble
+acts by one of three selection modes:
+
+============  ==================================  =============================================
+mode          action                              log-prob
+============  ==================================  =============================================
+``mixture``   ``a ~ sum_k alpha_k pi_k``          ``log sum_k alpha_k pi_k(a)``
+``sample``    ``k ~ alpha``, ``a ~ pi_k``         ``log alpha_k + log pi_k(a)`` (stored k)
+``argmax``    ``k = argmax alpha``, ``a ~ pi_k``  ``log pi_k(a)`` (stored k)
+============  ==================================  =============================================
+
+Entropy: a mixture of categoricals is a categorical, so its entropy is exact. Other mixtures have none in closed
+form; this package uses the concavity lower bound ``sum_k alpha_k H(pi_k)`` (differentiable, never above the true
+entropy). ``sample`` with a stored k uses the exact entropy of the pair (k, a): ``H(alpha) + sum_k alpha_k H(pi_k)``.
+"""
+
+from typing import TypeVar
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import (
+    CategoricalDistribution,
+    DiagGaussianDistribution,
+    Distribution,
+    make_proba_distribution,
+)
+
+SELECTION_MODES = ("mixture", "sample", "argmax")
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+SelfPrimitiveMixture = TypeVar("SelfPrimitiveMixture", bound="PrimitiveMixtureDistribution")
+
+
+def n_action_params(action_space: spaces.Space) -> int:
+    """:return: number of decoder outputs per primitive for ``action_space`` (logits or Gaussian means)."""
+    if isinstance(action_space, spaces.Discrete):
+        return int(action_space.n)
+    if isinstance(action_space, spaces.MultiDiscrete):
+        return int(sum(action_space.nvec))
+    if isinstance(action_space, spaces.MultiBinary):
+        return int(action_space.n) if isinstance(action_space.n, int) else int(sum(action_space.n))
+    if isinstance(action_space, spaces.Box):
+        return int(spaces.flatdim(action_space))
+    raise TypeError(
+        f"action_space must be Discrete, MultiDiscrete, MultiBinary or Box, got {type(action_space).__name__} "
+        "(Dict and Tuple action spaces are not supported)"
+    )
+
+
+class PrimitiveMixtureDistribution(Distribution):
+    """
+    The action distribution of K primitives combined by a selection mode.
+
+    :param action_space: The environment's action space
+    :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"``
+    """
+
+    def __init__(self, action_space: spaces.Space, selection: str = "mixture") -> None:
+        super().__init__()
+        if selection not in SELECTION_MODES:
+            raise ValueError(f"selection must be one of {SELECTION_MODES}, got {selection!r}")
+        self.action_space = action_space
+        self.selection = selection
+        self.base: Distribution = make_proba_distribution(action_space)
+        self.is_categorical = isinstance(self.base, CategoricalDistribution)
+        self.action_shape: tuple[int, ...] = () if isinstance(action_space, spaces.Discrete) else tuple(action_space.shape)
+        self.log_alpha: th.Tensor
+        self.chosen: th.Tensor | None = None
+        self.joint = False
+        self.n_primitives = 0
+        self.batch_size = 0
+
+    def proba_distribution_net(self, *args, **kwargs):
+        raise NotImplementedError("The decoders are built by InfoBottleneckEnsemblePolicy (one batched module).")
+
+    def proba_distribution(
+        self: SelfPrimitiveMixture,
+        action_params: th.Tensor,
+        log_alpha: th.Tensor,
+        log_std: th.Tensor | None = None,
+        chosen: th.Tensor | None = None,
+        joint: bool = False,
+    ) -> SelfPrimitiveMixture:
+        """
+        :param action_params: Decoder outputs ``(batch, K, n_params)`` (logits, or Gaussian means)
+        :param log_alpha: Log selection weights ``(batch, K)``
+        :param log_std: Gaussian log-std per primitive ``(K, action_dim)`` (Box only)
+        :param chosen: The primitive that acted ``(batch,)``, if known (stored in the rollout)
+        :param joint: In ``sample`` mode with ``chosen``, use the joint log-prob ``log alpha_k + log pi_k(a)``
+            instead of the marginal mixture log-prob
+        :return: self
+        """
+        batch, n_prim, n_params = action_params.shape
+        self.batch_size, self.n_primitives = batch, n_prim
+        self.log_alpha = log_alpha
+        self.chosen = chosen
+        self.joint = joint
+        flat = action_params.reshape(batch * n_prim, n_params)
+        if isinstance(self.base, DiagGaussianDistribution):
+            assert log_std is not None, "a Box action space needs log_std"
+            log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+            self.base.proba_distribution(flat, log_std.unsqueeze(0).expand(batch, -1, -1).reshape(batch * n_prim, -1))
+        elif self.is_categorical:
+            self.logits = th.log_softmax(action_params, dim=-1)  # (B, K, n): fast path, no torch.distributions
+        else:
+            self.base.proba_distribution(action_logits=flat)
+        return self
+
+    # --- per-primitive quantities -------------------------------------------------------------------------------
+    def _expand_actions(self, actions: th.Tensor) -> th.Tensor:
+        batch, n_prim = self.batch_size, self.n_primitives
+        actions = actions.reshape(batch, *self.action_shape)
+        return actions.unsqueeze(1).expand(batch, n_prim, *self.action_shape).reshape(batch * n_prim, *self.action_shape)
+
+    def primitive_log_prob(self, actions: th.Tensor) -> th.Tensor:
+        """:return: ``log pi_k(a)`` for every primitive, ``(batch, K)``."""
+        if self.is_categorical:
+            index = actions.reshape(self.batch_size, 1, 1).long().expand(-1, self.n_primitives, 1)
+            return self.logits.gather(-1, index).squeeze(-1)
+        return self.base.log_prob(self._expand_actions(actions)).reshape(self.batch_size, self.n_primitives)
+
+    def primitive_entropy(self) -> th.Tensor:
+        """:return: ``H(pi_k)`` for every primitive, ``(batch, K)``."""
+        if self.is_categorical:
+            return -(self.logits.exp() * self.logits).sum(-1)
+        entropy = self.base.entropy()
+        assert entropy is not None
+        return entropy.reshape(self.batch_size, self.n_primitives)
+
+    def primitive_actions(self, deterministic: bool = False) -> th.Tensor:
+        """:return: one action of every primitive, ``(batch, K, *action_shape)``."""
+        if self.is_categorical:
+            if deterministic:
+                return self.logits.argmax(-1)
+            flat = th.multinomial(self.logits.reshape(-1, self.logits.shape[-1]).exp(), 1)
+            return flat.reshape(self.batch_size, self.n_primitives)
+        actions = self.base.get_actions(deterministic=deterministic)
+        return actions.reshape(self.batch_size, self.n_primitives, *self.action_shape)
+
+    def select_primitive(self, deterministic: bool = False) -> th.Tensor:
+        """:return: the acting primitive, ``(batch,)``: ``argmax alpha`` if deterministic or ``argmax`` mode."""
+        if deterministic or self.selection == "argmax":
+            return self.log_alpha.argmax(-1)
+        return th.multinomial(self.log_alpha.exp(), 1).squeeze(-1)
+
+    def gather_primitive(self, values: th.Tensor, chosen: th.Tensor) -> th.Tensor:
+        """:return: ``values[b, chosen[b]]`` for a ``(batch, K, ...)`` tensor."""
+        index = chosen.reshape(-1, 1, *([1] * (values.dim() - 2))).expand(-1, 1, *values.shape[2:])
+        return values.gather(1, index).squeeze(1)
+
+    # --- combined log-prob from per-primitive terms (also used with isolated gradients) ----------------------------
+    def combine_log_prob(self, log_alpha: th.Tensor, log_pi: th.Tensor, chosen: th.Tensor | None) -> th.Tensor:
+        """
+        The ensemble's log-prob from ``log alpha`` and ``log pi_k(a)`` (both ``(..., K)``).
+
+        :param chosen: The acting primitive (``(batch,)``), or None for the marginal / recomputed argmax
+        :return: log-prob of shape ``(...)``
+        """
+        if self.selection == "mixture" or (self.selection == "sample" and not (self.joint and chosen is not None)):
+            return th.logsumexp(log_alpha + log_pi, dim=-1)
+        if chosen is None:  # argmax mode without a stored choice: recompute it
+            chosen = log_alpha.argmax(-1)
+        index = chosen.reshape(chosen.shape[0], *([1] * (log_pi.dim() - 1)))
+        index = index.expand(*log_pi.shape[:-1], 1)
+        picked = log_pi.gather(-1, index).squeeze(-1)
+        if self.selection == "sample":
+            picked = picked + log_alpha.gather(-1, index).squeeze(-1)
+        return picked
+
+    # --- SB3's Distribution API ----------------------------------------------------------------------------------
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return self.combine_log_prob(self.log_alpha, self.primitive_log_prob(actions), self.chosen)
+
+    def entropy(self) -> th.Tensor:
+        alpha = self.log_alpha.exp()
+        if self.selection == "argmax":
+            chosen = self.chosen if self.chosen is not None else self.log_alpha.argmax(-1)
+            return self.gather_primitive(self.primitive_entropy(), chosen)
+        if self.selection == "mixture" and self.is_categorical:
+            log_mix = th.logsumexp(self.log_alpha.unsqueeze(-1) + self.logits, dim=1)  # exact: a categorical
+            return -(log_mix.exp() * log_mix).sum(-1)
+        lower_bound = (alpha * self.primitive_entropy()).sum(-1)
+        if self.selection == "sample" and self.joint and self.chosen is not None:
+            return lower_bound - (alpha * self.log_alpha).sum(-1)  # H(k, a) = H(alpha) + sum_k alpha_k H(pi_k)
+        return lower_bound
+
+    def get_actions(self, deterministic: bool = False) -> th.Tensor:
+        chosen = self.select_primitive(deterministic)
+        self.chosen = chosen
+        return self.gather_primitive(self.primitive_actions(deterministic), chosen)
+
+    def sample(self) -> th.Tensor:
+        return self.get_actions(deterministic=False)
+
+    def mode(self) -> th.Tensor:
+        """The most informed primitive (``argmax alpha``) acts with its own mode."""
+        return self.get_actions(deterministic=True)
+
+    def actions_from_params(self, *args, deterministic: bool = False, **kwargs) -> th.Tensor:
+        self.proba_distribution(*args, **kwargs)
+        return self.get_actions(deterministic=deterministic)
+
+    def log_prob_from_params(self, *args, **kwargs) -> tuple[th.Tensor, th.Tensor]:
+        actions = self.actions_from_params(*args, **kwargs)
+        return actions, self.log_prob(actions)
+
+
+__all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "SELECTION_MODES", "PrimitiveMixtureDistribution", "n_action_params"]

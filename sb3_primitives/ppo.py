@@ -1,0 +1,145 @@
+"""PrimitivesPPO: SB3's PPO with the competitive information-bottleneck update (paper §3, DESIGN.md §2)."""
+
+from typing import Any, ClassVar, TypeVar
+
+import torch as th
+from stable_baselines3 import PPO as SB3PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+
+from sb3_primitives.losses import ppo_surrogate
+from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
+from sb3_primitives.policies import (
+    InfoBottleneckEnsembleCnnPolicy,
+    InfoBottleneckEnsemblePolicy,
+    MultiInputInfoBottleneckEnsemblePolicy,
+)
+
+SelfPrimitivesPPO = TypeVar("SelfPrimitivesPPO", bound="PrimitivesPPO")
+
+
+class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
+    """
+    Proximal Policy Optimization with competitive ensembles of information-constrained primitives.
+
+    Takes every argument of ``stable_baselines3.PPO`` (same meaning, same defaults), plus:
+
+    :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5; grid {0.001, 0.005, 0.009})
+    :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3; same grid)
+    :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
+    :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
+
+    The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": InfoBottleneckEnsemblePolicy,
+        "CnnPolicy": InfoBottleneckEnsembleCnnPolicy,
+        "MultiInputPolicy": MultiInputInfoBottleneckEnsemblePolicy,
+        "InfoBottleneckEnsemblePolicy": InfoBottleneckEnsemblePolicy,
+    }
+
+    def __init__(
+        self,
+        policy: str | type[InfoBottleneckEnsemblePolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        target_kl: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        beta_ind: float = 0.005,
+        beta_reg: float = 0.005,
+        reward_split: bool = True,
+        reward_share_coef: float = 1.0,
+        _init_setup_model: bool = True,
+    ):
+        if use_sde:
+            raise ValueError("use_sde=True is not supported by PrimitivesPPO: use use_sde=False")
+        self._init_primitives(beta_ind, beta_reg, reward_split, reward_share_coef)
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            clip_range=clip_range,
+            clip_range_vf=clip_range_vf,
+            normalize_advantage=normalize_advantage,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            target_kl=target_kl,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=_init_setup_model,
+        )
+
+    @property
+    def _n_train_epochs(self) -> int:
+        return self.n_epochs
+
+    @property
+    def _train_batch_size(self) -> int | None:
+        return self.batch_size
+
+    def _clip_ranges(self) -> tuple[float | None, float | None]:
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        return clip_range, clip_range_vf
+
+    def _policy_loss(
+        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None
+    ) -> tuple[th.Tensor, th.Tensor | None]:
+        assert clip_range is not None
+        return ppo_surrogate(log_prob_k, old_log_prob, advantages_k, clip_range)
+
+    def learn(
+        self: SelfPrimitivesPPO,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "PrimitivesPPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfPrimitivesPPO:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
