@@ -240,7 +240,9 @@ class PrimitivesOnPolicyMixin:
             values_pred = values_k
         else:
             # Clip the difference between old and new value, per head
-            values_pred = rollout_data.old_values_k + th.clamp(values_k - rollout_data.old_values_k, -clip_range_vf, clip_range_vf)
+            values_pred = rollout_data.old_values_k + th.clamp(
+                values_k - rollout_data.old_values_k, -clip_range_vf, clip_range_vf
+            )
         # Value loss using the TD(gae_lambda) target of each primitive's share, summed over the K heads
         value_loss = F.mse_loss(rollout_data.returns_k, values_pred, reduction="none").sum(-1).mean()
 
