@@ -1,0 +1,422 @@
+"""Environments of the paper: registration, checkers, dynamics (Four-rooms, bandits, MiniGrid) and the extractor."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
+from torch.func import functional_call, stack_module_state, vmap
+
+import sb3_primitives.envs as E
+from sb3_primitives.envs import (
+    FOUR_ROOMS_GOALS,
+    MISSION_VOCAB,
+    ChannelsFirstImageWrapper,
+    FourRoomsEnv,
+    LinearGRU,
+    MiniGridFeaturesExtractor,
+    MissionTokenWrapper,
+    MovingBanditsEnv,
+    PickupEnv,
+    UnlockEnv,
+    UnlockPickupEnv,
+    make_minigrid_env,
+)
+
+NON_ANT_IDS = [i for i in E.ENV_IDS if i not in E.ANT_IDS]
+
+
+def _make(env_id: str, **kwargs) -> gym.Env:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # gymnasium: "FourRooms-v0 is out of date, consider v2" (they are distinct tasks)
+        return gym.make(env_id, **kwargs)
+
+
+# ---------------------------------------------------------------- registration, checkers, seeding
+
+
+def test_import_is_light_and_works_without_robotics():
+    code = (
+        "import sys; sys.modules['gymnasium_robotics'] = sys.modules['mujoco'] = None\n"  # as if not installed
+        "import gymnasium as gym, sb3_primitives.envs as E\n"
+        "print(any(m in sys.modules for m in ('minigrid', 'pygame')))\n"
+        "gym.make('Primitives-FourRooms-v2').reset(seed=0)\n"
+        "try:\n    gym.make('Primitives-AntCross3-v0')\nexcept ImportError:\n    print('lazy')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "lazy"]
+
+
+def test_all_ids_registered():
+    assert len(E.ENV_IDS) == 10
+    for env_id in E.ENV_IDS:
+        assert env_id in gym.registry
+    E.register_envs()  # idempotent
+
+
+@pytest.mark.parametrize("env_id", NON_ANT_IDS)
+def test_checkers(env_id):
+    env = _make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # SB3 warns that a 3-D float Box "seems" to be an image (it is not, on purpose)
+        # minigrid's "human" mode needs a display: its rgb_array render is tested below
+        gym_check_env(env.unwrapped, skip_render_check=env_id in E.MINIGRID_IDS)
+        sb3_check_env(_make(env_id))
+
+
+@pytest.mark.parametrize("env_id", NON_ANT_IDS)
+def test_seeded_reset_and_rollout_reproducible(env_id):
+    def rollout(seed: int) -> list:
+        env = _make(env_id)
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        trace = [obs]
+        for _ in range(30):
+            obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
+            trace.append((obs, reward, terminated, truncated))
+            if terminated or truncated:
+                trace.append(env.reset()[0])
+        return trace
+
+    a, b, c = rollout(3), rollout(3), rollout(4)
+    assert repr(a) == repr(b)
+    assert repr(a) != repr(c)
+
+
+@pytest.mark.parametrize("env_id", ["Primitives-FourRooms-v0", "Primitives-MovingBandits-v0", "Primitives-Pickup-v0"])
+def test_rgb_array_render(env_id):
+    env = _make(env_id, render_mode="rgb_array")  # SB3's make_vec_env asks for rgb_array
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+
+
+@pytest.mark.parametrize(
+    ("factory", "kwargs", "error", "match"),
+    [
+        (FourRoomsEnv, {"num_goals": 3}, ValueError, "num_goals"),
+        (FourRoomsEnv, {"goals": ((0, 0),)}, ValueError, "goals"),
+        (FourRoomsEnv, {"goals": ((1, 1), (1, 1))}, ValueError, "distinct"),
+        (FourRoomsEnv, {"max_steps": 0}, ValueError, "max_steps"),
+        (FourRoomsEnv, {"success_prob": 1.5}, ValueError, "success_prob"),
+        (FourRoomsEnv, {"render_mode": "human"}, ValueError, "render_mode"),
+        (MovingBanditsEnv, {"max_steps": 2.5}, ValueError, "max_steps"),
+        (MovingBanditsEnv, {"goal_radius": -1}, ValueError, "goal_radius"),
+        (MovingBanditsEnv, {"step_size": "big"}, ValueError, "step_size"),
+        (MovingBanditsEnv, {"num_points": 0}, ValueError, "num_points"),
+        (PickupEnv, {"view_size": 4}, ValueError, "view_size"),
+        (PickupEnv, {"obj_types": ("key", "door")}, ValueError, "obj_types"),
+        (PickupEnv, {"num_objs": 0}, ValueError, "num_objs"),
+        (UnlockEnv, {"max_steps": -5}, ValueError, "max_steps"),
+        (UnlockPickupEnv, {"decay_reward": "yes"}, TypeError, "decay_reward"),
+        (make_minigrid_env, {"task": "fetch"}, ValueError, "task"),
+        (make_minigrid_env, {"task": 3}, TypeError, "task"),
+        (make_minigrid_env, {"task": "unlock", "max_mission_len": 0}, ValueError, "max_len"),
+    ],
+)
+def test_invalid_arguments(factory, kwargs, error, match):
+    with pytest.raises(error, match=match):
+        factory(**kwargs)
+
+
+# ---------------------------------------------------------------- Four-rooms
+
+
+def test_fourrooms_layout_and_goal_sets():
+    env = FourRoomsEnv()
+    assert env.n_states == 104 and env.observation_space.shape == (104,)
+    assert env._walls.shape == (13, 13) and (~env._walls[1:-1, 1:-1]).sum() == 104
+    for small, big in ((2, 4), (4, 8)):
+        assert set(FOUR_ROOMS_GOALS[small]) < set(FOUR_ROOMS_GOALS[big])
+    for version, n in enumerate((2, 4, 8)):
+        env = _make(f"Primitives-FourRooms-v{version}").unwrapped
+        seen, starts = set(), set()
+        for seed in range(600):
+            obs, info = env.reset(seed=seed)
+            assert obs.sum() == 1 and obs.dtype == np.float32
+            assert env.state != env.goal_state
+            seen.add(info["goal"])
+            starts.add(env.state)
+        assert seen == set(FOUR_ROOMS_GOALS[n])
+        assert len(starts) >= 100  # uniform start over the free cells (expected ~103.8 distinct of 104)
+
+
+def test_fourrooms_walls_block():
+    env = FourRoomsEnv(success_prob=1.0)
+    env.reset(seed=0)
+    env.state = env.cell_to_state[(1, 1)]  # top-left corner
+    env.goal_state = env.cell_to_state[(11, 11)]
+    for action in (0, 2):  # up, left: walls
+        obs, *_ = env.step(action)
+        assert env.state == env.cell_to_state[(1, 1)] and obs[env.state] == 1
+    env.step(3)
+    assert env.cells[env.state] == (1, 2)
+    env.step(1)
+    assert env.cells[env.state] == (2, 2)
+
+
+def test_fourrooms_slip_frequencies():
+    env = FourRoomsEnv()
+    env.reset(seed=123)
+    centre = env.cell_to_state[(3, 3)]  # all four neighbours free
+    env.goal_state = env.cell_to_state[(11, 11)]
+    moved = {(2, 3): 0, (4, 3): 0, (3, 2): 0, (3, 4): 0}  # up, down, left, right
+    n = 30_000
+    for _ in range(n):
+        env.state, env.step_count = centre, 0
+        env.step(0)  # always "up"
+        moved[env.cells[env.state]] += 1
+    freqs = np.array(list(moved.values())) / n
+    # executed w.p. 2/3, each other action 1/9 (std ~0.003 and ~0.002 at n=30k)
+    np.testing.assert_allclose(freqs, [2 / 3, 1 / 9, 1 / 9, 1 / 9], atol=0.015)
+
+
+def test_fourrooms_reward_termination_timeout():
+    env = FourRoomsEnv(success_prob=1.0, max_steps=300)
+    env.reset(seed=0)
+    env.goal_state = env.cell_to_state[(1, 2)]
+    env.state = env.cell_to_state[(1, 1)]
+    _, reward, terminated, truncated, info = env.step(3)
+    assert (reward, terminated, truncated, info["is_success"]) == (1.0, True, False, True)
+
+    env = _make("Primitives-FourRooms-v0")
+    env.reset(seed=1)
+    env.unwrapped.goal_state = env.unwrapped.cell_to_state[(11, 11)]
+    env.unwrapped.state = env.unwrapped.cell_to_state[(1, 1)]
+    env.unwrapped.success_prob = 1.0
+    for t in range(300):
+        _, reward, terminated, truncated, info = env.step(0)  # bump into the top wall forever
+        assert reward == 0 and not terminated
+        assert truncated == (t == 299)
+    assert info["is_success"] is False
+
+
+# ---------------------------------------------------------------- moving bandits
+
+
+def test_bandits_reward_and_success():
+    env = MovingBanditsEnv()
+    seed = 0
+    while True:  # a seed whose two points are far apart
+        obs, info = env.reset(seed=seed)
+        if np.linalg.norm(env.points[0] - env.points[1]) > 120:
+            break
+        seed += 1
+    assert obs.shape == (6,) and np.allclose(obs[:2], 0.5) and info["correct_point"] == env.correct
+    np.testing.assert_allclose(obs[2:] * 400, env.points.ravel(), rtol=1e-6)
+    correct, wrong = env.points[env.correct], env.points[1 - env.correct]
+    # stand 40 away from the correct point (then "stay"): reward 1
+    env.pos = correct + np.array([40.0, 0.0])
+    assert env.step(0)[1] == 1.0
+    env.pos = correct + np.array([0.0, 50.0])  # radius is strict (MLSH: d^2 < 2500)
+    assert env.step(0)[1] == 0.0
+    env.pos = wrong.copy()
+    assert env.step(0)[1] == 0.0
+    env.pos = np.array([200.0, 200.0])
+    x0 = env.pos[0]
+    env.step(1)
+    assert env.pos[0] == x0 + 20  # MLSH step size
+    env.pos = np.array([340.0, 30.0])
+    env.step(1)
+    env.step(4)
+    np.testing.assert_allclose(env.pos, [350.0, 27.0])  # MLSH clip [27, 350]
+
+    env.reset(seed=0)
+    total, info = 0.0, {}
+    for t in range(50):
+        _, reward, terminated, truncated, info = env.step(0)
+        total += reward
+        assert not terminated and truncated == (t == 49)
+    assert info["is_success"] == (total > 0)
+
+
+def test_bandits_oracle_succeeds():
+    env = MovingBanditsEnv()
+    successes = []
+    for seed in range(20):
+        env.reset(seed=seed)
+        target = env.points[env.correct]
+        total = 0.0
+        for _ in range(50):
+            dx, dy = target - env.pos
+            action = (1 if dx > 0 else 2) if abs(dx) >= max(abs(dy), 10) else ((3 if dy > 0 else 4) if abs(dy) >= 10 else 0)
+            _, reward, *_, info = env.step(action)
+            total += reward
+        successes.append(info["is_success"])
+        assert total >= 30  # 200*sqrt(2)/20 ~ 14 steps at most to arrive, then 1 per step
+    assert all(successes)
+
+
+# ---------------------------------------------------------------- MiniGrid
+
+
+def test_minigrid_observation_layout():
+    for env_id in E.MINIGRID_IDS:
+        env = _make(env_id)
+        obs, _ = env.reset(seed=0)
+        assert obs["image"].shape == (3, 5, 5) and obs["image"].dtype == np.float32  # view 5 by default
+        assert obs["mission"].shape == (10,) and obs["mission"].dtype == np.int64
+        assert env.observation_space["direction"] == gym.spaces.Discrete(4)
+        assert env.unwrapped.max_steps == 500
+        # raw minigrid codes, channels first
+        raw = env.unwrapped.gen_obs()["image"]
+        np.testing.assert_array_equal(obs["image"], raw.transpose(2, 0, 1))
+        assert not is_image_space(env.observation_space["image"])  # so SB3 neither transposes nor divides by 255
+        batch = {k: th.as_tensor(v[None]) for k, v in obs.items()}
+        pre = preprocess_obs(batch, env.observation_space)
+        th.testing.assert_close(pre["image"][0], th.as_tensor(obs["image"]))
+        assert pre["direction"].shape == (1, 4)  # SB3 one-hots the heading
+        th.testing.assert_close(pre["mission"][0].long(), th.as_tensor(obs["mission"]))  # ids survive as floats
+    env = _make("Primitives-Unlock-v0", view_size=7, max_steps=100)
+    assert env.reset(seed=0)[0]["image"].shape == (3, 7, 7) and env.unwrapped.max_steps == 100
+
+
+def test_pickup_generates_boxes_and_missions():
+    env = _make("Primitives-Pickup-v0").unwrapped
+    targets, missions = set(), set()
+    for seed in range(100):
+        env.reset(seed=seed)
+        targets.add(env.targetType)
+        missions.add(env.mission.rsplit(" ", 2)[0])
+        assert env.width == 8 and len([o for o in env.grid.grid if o is not None and o.type != "wall"]) == 3
+    assert targets == {"key", "ball", "box"}
+    assert missions == {"get a", "go get a", "fetch a", "go fetch a", "you must fetch a"}
+
+
+def test_mission_tokens_shared_vocabulary():
+    assert MISSION_VOCAB[0] == "<pad>" and len(set(MISSION_VOCAB)) == len(MISSION_VOCAB)
+    encoded = {}
+    for env_id in E.MINIGRID_IDS:
+        env = _make(env_id)
+        wrapper = env.get_wrapper_attr("encode").__self__
+        assert wrapper.vocabulary == MISSION_VOCAB
+        assert env.observation_space["mission"].high.max() == len(MISSION_VOCAB) - 1
+        for seed in range(30):
+            obs, _ = env.reset(seed=seed)
+            mission = env.unwrapped.mission
+            words = mission.split()
+            ids = obs["mission"]
+            np.testing.assert_array_equal(ids[: len(words)], [MISSION_VOCAB.index(w) for w in words])
+            assert (ids[len(words) :] == 0).all() and (ids[: len(words)] > 0).all()
+            assert wrapper.decode(ids) == mission
+            for word, i in zip(words, ids, strict=False):
+                assert encoded.setdefault(word, i) == i  # same word, same id, across tasks
+    assert {"the", "box", "pick", "open", "fetch"} <= set(encoded)
+    wrapper = MissionTokenWrapper(UnlockEnv(), max_len=4)
+    with pytest.raises(ValueError, match="'unicorn'"):
+        wrapper.encode("pick up the unicorn")
+    with pytest.raises(ValueError, match="max_len"):
+        wrapper.encode("open the door and pick up the box")
+    np.testing.assert_array_equal(wrapper.encode("Open the door."), wrapper.encode("open the door"))  # case, punctuation
+    with pytest.raises(TypeError, match="Dict"):
+        MissionTokenWrapper(FourRoomsEnv())
+    with pytest.raises(ValueError, match="vocabulary"):
+        MissionTokenWrapper(UnlockEnv(), vocabulary=("open", "the"))
+
+
+def test_minigrid_paper_reward_and_success():
+    for decay, expected in ((False, 1.0), (True, 1 - 0.9 * 1 / 500)):
+        env = make_minigrid_env("pickup", decay_reward=decay)
+        env.reset(seed=5)
+        base = env.unwrapped
+        target = next(o for o in base.grid.grid if o is not None and (o.type, o.color) == (base.targetType, base.targetColor))
+        base.grid.set(*target.cur_pos, None)
+        base.grid.set(*base.front_pos, target)
+        _, reward, terminated, truncated, info = env.step(base.actions.pickup)
+        assert terminated and not truncated and info["is_success"]
+        assert reward == pytest.approx(expected)
+    env = make_minigrid_env("unlockpickup")
+    env.reset(seed=0)
+    for t in range(500):
+        _, reward, terminated, truncated, info = env.step(env.unwrapped.actions.left)
+        assert not terminated and truncated == (t == 499)
+    assert info["is_success"] is False and reward == 0
+
+
+def test_unlock_success_scripted():
+    env = make_minigrid_env("unlock")
+    env.reset(seed=2)
+    base = env.unwrapped
+    key = next(o for o in base.grid.grid if o is not None and o.type == "key")
+    base.carrying, key.cur_pos = key, np.array([-1, -1])
+    base.agent_pos = (base.door.cur_pos[0] - 1, base.door.cur_pos[1])
+    base.agent_dir = 0  # facing the door (right)
+    _, reward, terminated, _, info = env.step(base.actions.toggle)
+    assert base.door.is_open and terminated and reward == 1.0 and info["is_success"]
+
+
+# ---------------------------------------------------------------- features extractor
+
+
+def _minigrid_batch(env_id: str = "Primitives-UnlockPickup-v0", n: int = 6):
+    env = _make(env_id)
+    obs = [env.reset(seed=s)[0] for s in range(n)]
+    batch = {k: th.as_tensor(np.stack([o[k] for o in obs])) for k in env.observation_space.spaces}
+    return env.observation_space, preprocess_obs(batch, env.observation_space)
+
+
+def test_linear_gru_matches_torch_gru_and_ignores_padding():
+    th.manual_seed(0)
+    gru, ref = LinearGRU(8, 16), th.nn.GRU(8, 16, batch_first=True)
+    with th.no_grad():
+        ref.weight_ih_l0.copy_(gru.input_to_hidden.weight)
+        ref.bias_ih_l0.copy_(gru.input_to_hidden.bias)
+        ref.weight_hh_l0.copy_(gru.hidden_to_hidden.weight)
+        ref.bias_hh_l0.copy_(gru.hidden_to_hidden.bias)
+    x = th.randn(4, 6, 8)
+    th.testing.assert_close(gru(x, th.ones(4, 6, dtype=th.bool)), ref(x)[1][0])
+    mask = th.tensor([[True] * 3 + [False] * 3] * 4)
+    th.testing.assert_close(gru(x, mask), ref(x[:, :3])[1][0])  # padded steps keep the state
+
+
+def test_extractor_shapes_padding_and_direction():
+    space, pre = _minigrid_batch()
+    th.manual_seed(0)
+    ext = MiniGridFeaturesExtractor(space)
+    out = ext(pre)
+    assert out.shape == (6, ext.features_dim) and ext.features_dim == 32 * 2 * 2 + 4 + 128
+    # more padding, same encoding
+    longer = {**pre, "mission": th.cat([pre["mission"], th.zeros(6, 5)], dim=1)}
+    th.testing.assert_close(ext(longer), out)
+    # a raw heading index gives the same features as SB3's one-hot
+    raw = {**pre, "direction": pre["direction"].argmax(dim=1)}
+    th.testing.assert_close(ext(raw), out)
+    # the mission matters (different missions, different features)
+    other = {**pre, "mission": pre["mission"].roll(1, dims=0)}
+    assert not th.allclose(ext(other), out)
+    out.sum().backward()
+    assert ext.embedding.weight.grad is not None and ext.gru.hidden_to_hidden.weight.grad.abs().sum() > 0
+    assert MiniGridFeaturesExtractor(_make("Primitives-Pickup-v0", view_size=7).observation_space).features_dim == 512 + 132
+    with pytest.raises(ValueError, match="image"):
+        MiniGridFeaturesExtractor(PickupEnv().observation_space)  # raw minigrid: (V, V, 3) uint8 and a text mission
+
+
+def test_extractor_vmap_over_stacked_copies():
+    space, pre = _minigrid_batch()
+    th.manual_seed(1)
+    copies = [MiniGridFeaturesExtractor(space) for _ in range(3)]
+    params, buffers = stack_module_state(copies)
+    base = copy.deepcopy(copies[0]).to("meta")
+
+    def call(p, b, x):
+        return functional_call(base, (p, b), (x,))
+
+    expected = th.stack([m(pre) for m in copies])
+    th.testing.assert_close(vmap(call, in_dims=(0, 0, None))(params, buffers, pre), expected)
+    # per-copy inputs too
+    per_copy = {k: v.unsqueeze(0).expand(3, *v.shape).clone() for k, v in pre.items()}
+    th.testing.assert_close(vmap(call, in_dims=(0, 0, 0))(params, buffers, per_copy), expected)
+
+
+def test_channels_first_wrapper_rejects_non_minigrid():
+    with pytest.raises(TypeError, match="image"):
+        ChannelsFirstImageWrapper(FourRoomsEnv())
