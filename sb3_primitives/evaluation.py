@@ -1,0 +1,202 @@
+"""The paper's evaluation: success rate over many episodes, with a Wilson interval and per-primitive usage.
+
+The episodes are run by SB3's :func:`~stable_baselines3.common.evaluation.evaluate_policy`, which splits the
+``n_episodes`` evenly over the envs of a ``VecEnv`` (each env gets a target count), so the sample is not biased
+towards short episodes. Success is read from ``info["is_success"]`` at the end of an episode, like SB3's
+``EvalCallback``; the acting primitive of every counted step is read from the ensemble's distribution
+(``dist.chosen``) to give the share of steps each primitive acted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+
+#: two-sided 95% normal quantile
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(n_success: int, n_trials: int, z: float = Z_95) -> tuple[float, float]:
+    """
+    Wilson score interval for a binomial proportion (E. B. Wilson, 1927).
+
+    :param n_success: Number of successes (``0 <= n_success <= n_trials``)
+    :param n_trials: Number of trials (``> 0``)
+    :param z: Normal quantile (1.96 for a 95% interval)
+    :return: ``(low, high)``, both in ``[0, 1]``
+    """
+    if n_trials <= 0:
+        raise ValueError(f"n_trials must be > 0, got {n_trials}")
+    if not 0 <= n_success <= n_trials:
+        raise ValueError(f"n_success must be in [0, n_trials={n_trials}], got {n_success}")
+    p_hat = n_success / n_trials
+    z2 = z * z
+    denom = 1.0 + z2 / n_trials
+    center = (p_hat + z2 / (2 * n_trials)) / denom
+    half = z * math.sqrt(p_hat * (1.0 - p_hat) / n_trials + z2 / (4 * n_trials * n_trials)) / denom
+    low = 0.0 if n_success == 0 else max(0.0, center - half)
+    high = 1.0 if n_success == n_trials else min(1.0, center + half)
+    return low, high
+
+
+@dataclass
+class SuccessResult:
+    """
+    Result of :func:`evaluate_success`.
+
+    :param success_rate: Share of episodes with ``info["is_success"]`` true (nan if the env never reports it)
+    :param ci_low: Lower end of the 95% Wilson interval of the success rate (nan if no success information)
+    :param ci_high: Upper end of the 95% Wilson interval
+    :param n_episodes: Number of episodes run
+    :param mean_length: Mean episode length (steps)
+    :param mean_reward: Mean undiscounted episode return
+    :param usage: Share of the counted steps each primitive acted (sums to 1), None for a flat (non-primitive) model
+    :param n_success_reported: Number of episodes whose last ``info`` had ``is_success``
+    :param std_reward: Standard deviation of the episode return
+    """
+
+    success_rate: float
+    ci_low: float
+    ci_high: float
+    n_episodes: int
+    mean_length: float
+    mean_reward: float
+    usage: list[float] | None = None
+    n_success_reported: int = 0
+    std_reward: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """:return: a JSON-serialisable dict (nan becomes None)."""
+
+        def clean(value: Any) -> Any:
+            if isinstance(value, float) and math.isnan(value):
+                return None
+            if isinstance(value, list):
+                return [clean(v) for v in value]
+            return value
+
+        return {key: clean(value) for key, value in asdict(self).items()}
+
+    def summary(self) -> str:
+        """:return: a few human-readable lines."""
+        if math.isnan(self.success_rate):
+            success = "success rate: n/a (the env reports no info['is_success'])"
+        else:
+            success = (
+                f"success rate: {self.success_rate:.3f} (95% Wilson CI [{self.ci_low:.3f}, {self.ci_high:.3f}], "
+                f"{self.n_episodes} episodes)"
+            )
+        lines = [
+            success,
+            f"mean episode length: {self.mean_length:.1f}",
+            f"mean reward: {self.mean_reward:.3f} +/- {self.std_reward:.3f}",
+        ]
+        if self.usage is not None:
+            lines.append("primitive usage: " + ", ".join(f"{k}: {u:.3f}" for k, u in enumerate(self.usage)))
+        return "\n".join(lines)
+
+
+class _ChosenRecorder:
+    """
+    A ``PolicyPredictor`` for ``evaluate_policy``: SB3's own ``model.predict`` (clipping, unscaling, vectorisation),
+    plus the acting primitive of each env, read from the ensemble's distribution after the call.
+
+    :param model: A model whose policy is an :class:`InfoBottleneckEnsemblePolicy`
+    """
+
+    def __init__(self, model: BaseAlgorithm) -> None:
+        self.model = model
+        self.policy = model.policy
+        self.last_chosen: np.ndarray | None = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+        actions, state = self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+        chosen = getattr(self.policy.action_dist, "chosen", None)
+        if chosen is None:  # pragma: no cover - only if the policy API changes
+            raise RuntimeError("the ensemble's distribution did not record the acting primitive (dist.chosen)")
+        self.last_chosen = chosen.detach().cpu().numpy().reshape(-1) if isinstance(chosen, th.Tensor) else np.asarray(chosen)
+        return actions, state
+
+
+def evaluate_success(
+    model: BaseAlgorithm,
+    env: gym.Env | VecEnv,
+    n_episodes: int = 500,
+    deterministic: bool = True,
+) -> SuccessResult:
+    """
+    Run ``n_episodes`` episodes and measure the success rate (the paper's metric), with a 95% Wilson interval,
+    the mean episode length / return and, for a primitives model, the share of steps each primitive acted.
+
+    :param model: A trained model (``sb3_primitives.PPO`` / ``A2C`` or any SB3 algorithm)
+    :param env: The evaluation env (a ``VecEnv`` is used as is; wrap it in ``Monitor`` / ``VecMonitor`` so that
+        rewards and lengths are the env's own)
+    :param n_episodes: Number of episodes, split evenly over the envs (``>= 1``)
+    :param deterministic: Act deterministically (``z = mu``, ``k = argmax alpha``, mode of ``pi_k``)
+    :return: The result
+    """
+    if not isinstance(n_episodes, (int, np.integer)) or isinstance(n_episodes, bool) or n_episodes < 1:
+        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    is_primitives = isinstance(model.policy, InfoBottleneckEnsemblePolicy)
+    predictor: Any = _ChosenRecorder(model) if is_primitives else model
+    n_primitives = model.policy.n_primitives if is_primitives else 0
+    usage_counts = np.zeros(n_primitives, dtype=np.int64)
+    successes: list[bool] = []
+
+    def callback(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
+        i = locals_["i"]
+        if is_primitives:
+            assert predictor.last_chosen is not None
+            usage_counts[predictor.last_chosen[i]] += 1
+        if locals_["done"]:
+            info = locals_["info"]
+            # same rule as evaluate_policy's episode count: with Monitor, only real episode ends
+            if locals_["is_monitor_wrapped"] and "episode" not in info:
+                return
+            if info.get("is_success") is not None:
+                successes.append(bool(info["is_success"]))
+
+    rewards, lengths = evaluate_policy(
+        predictor,
+        env,
+        n_eval_episodes=int(n_episodes),
+        deterministic=deterministic,
+        callback=callback,
+        return_episode_rewards=True,
+        warn=False,
+    )
+    n_done = len(rewards)
+    if successes:
+        n_success = int(np.sum(successes))
+        success_rate = n_success / len(successes)
+        ci_low, ci_high = wilson_interval(n_success, len(successes))
+    else:
+        success_rate = ci_low = ci_high = float("nan")
+    usage = None
+    if is_primitives:
+        total = max(int(usage_counts.sum()), 1)
+        usage = [float(c) / total for c in usage_counts]
+    return SuccessResult(
+        success_rate=float(success_rate),
+        ci_low=float(ci_low),
+        ci_high=float(ci_high),
+        n_episodes=n_done,
+        mean_length=float(np.mean(lengths)),
+        mean_reward=float(np.mean(rewards)),
+        usage=usage,
+        n_success_reported=len(successes),
+        std_reward=float(np.std(rewards)),
+    )
+
+
+__all__ = ["Z_95", "SuccessResult", "evaluate_success", "wilson_interval"]
