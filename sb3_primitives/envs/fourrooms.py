@@ -7,8 +7,10 @@ by four hallways, 104 free cells.
 - Actions: 0 up, 1 down, 2 left, 3 right. The chosen action is executed with probability 2/3, otherwise one of the
   other three, uniformly (1/9 each), drawn from ``self.np_random``. A move into a wall leaves the agent in place.
 - Goal: drawn uniformly at reset from a fixed set of 2 / 4 / 8 cells (``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2``).
-  The paper does not list the cells: we use two opposite room corners (v0), all four far room corners (v1) and those
-  plus the four room centres (v2), so each set contains the previous one.
+  The paper does not list the cells. We use the two bottom corners of the bottom-right room (v0), all four corners
+  of that room (v1), and those plus the far corner of each other room and the room's centre (v2): each set contains
+  the previous one, and v0 is learnable by a memoryless (feed-forward) policy. Two goals in opposite rooms would
+  need memory: a flat SB3 PPO plateaus near 58% success there (it picks one corner).
 - Start: uniform over the free cells other than the goal.
 - Reward 1 on reaching the goal (``terminated``), 0 otherwise; the 300-step limit (appendix E) is handled here, not by
   a ``TimeLimit`` wrapper, so that ``info["is_success"]`` can be set on the timeout step too.
@@ -41,9 +43,9 @@ wwwwwwwwwwwww"""
 
 # (row, col) in the 13x13 map. Each set extends the previous one (continual-learning curriculum, appendix E).
 FOUR_ROOMS_GOALS: dict[int, tuple[tuple[int, int], ...]] = {
-    2: ((1, 1), (11, 11)),
-    4: ((1, 1), (11, 11), (1, 11), (11, 1)),
-    8: ((1, 1), (11, 11), (1, 11), (11, 1), (3, 3), (3, 9), (9, 3), (9, 9)),
+    2: ((11, 7), (11, 11)),  # bottom corners of the bottom-right room
+    4: ((11, 7), (11, 11), (8, 7), (8, 11)),  # all four corners of that room
+    8: ((11, 7), (11, 11), (8, 7), (8, 11), (1, 1), (1, 11), (11, 1), (9, 9)),  # + far corners of the others, centre
 }
 
 # up, down, left, right as (d_row, d_col)
