@@ -18,10 +18,10 @@ import warnings
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import numpy as np
 
-import sb3_primitives.envs as E  # noqa: E402
+import sb3_primitives.envs as E
 
 
 def steps_per_second(env: gym.Env, n_steps: int, seed: int = 0) -> float:
