@@ -1,0 +1,622 @@
+"""Plug-and-play primitives: copy, combine, add, remove, freeze and transfer them (paper §4.2, appendices C–F).
+
+The paper's transfer experiments move primitives between tasks: two primitives trained on MiniGrid task A are
+retrained on B ("retrain"), extended with a copy of themselves to four and trained on B ("copy and combine"), the
+Four-rooms primitives are carried from 2 to 4 to 8 goals (continual learning), and one ant-walking primitive trained
+in an open arena is copied four times into a cross maze whose observation also holds the goal (AntMaze, appendix F).
+
+Every function here takes a model (``sb3_primitives.PPO`` / ``A2C``) or an ``InfoBottleneckEnsemblePolicy`` and returns
+the same kind of object. Parameters are stacked tensors with the primitives along one axis (``ensemble.py``), so a
+change of K builds a **new** object of the same class with SB3's own machinery (the same steps as
+``BaseAlgorithm.load``: constructor with ``_init_setup_model=False``, the saved attributes, ``_setup_model``), which
+rebuilds the optimizer, the rollout buffer and everything else that depends on K, and then copies the parameter
+slices into it. The optimizer state is not carried over (a new task starts with fresh moments).
+
+**Values.** SB3 sees ``V = sum_k V_k``. When primitives are copied the value heads are rescaled so that the total is
+preserved: new primitive j drawn from source primitive (m, k) gets its head multiplied by ``1 / (c_mk * M)``, where
+``c_mk`` is the number of new primitives drawn from (m, k) and M the number of source models. Hence combining a model
+with a copy of itself, or copying every primitive n times, keeps ``V`` exactly; combining two different models gives
+the mean of their value estimates; removing primitives keeps the remaining heads as they are (``V`` loses the removed
+``V_k``). ``scale_values=False`` copies the heads unchanged.
+
+**Growing the observation.** A 1-D Box observation ``x`` may grow to ``[x, g]`` (the new entries appended): every
+parameter whose shape grows along one axis (the first layer that sees the observation) gets the old weights in the
+leading block and zeros for the new inputs, so the transferred policy acts exactly as before until it learns to use
+``g`` (AntMaze phase 1 -> phase 2, appendix F). A layer that is not linear in its input (e.g. a LayerNorm on the raw
+observation) would break that guarantee.
+
+**Freezing.** Slices of stacked tensors cannot use ``requires_grad``. Freezing primitives swaps the policy's optimizer
+for a subclass of the same optimizer (:class:`SliceFreezingOptimizer`) that (1) zeroes the frozen slices' gradients
+with tensor hooks, so gradient clipping and the moment estimates never see them, and (2) snapshots the frozen slices
+before every ``step`` and restores them after it (``register_step_pre_hook`` / ``register_step_post_hook``), which is
+exact under momentum and weight decay. Its class and the frozen slices live in ``policy_kwargs['optimizer_class']`` /
+``['optimizer_kwargs']``: they are saved by ``model.save`` / ``policy.save`` and re-applied by SB3's ``load`` with no
+extra call. A frozen primitive keeps its policy trunk, encoder, decoder, log-std, value trunk and value head fixed;
+shared parts (``share_primitive_trunk=True`` trunk, the learned gate) are not frozen.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+from collections import Counter
+from collections.abc import Sequence
+from typing import Any, TypeVar
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+
+ModelOrPolicy = TypeVar("ModelOrPolicy", BaseAlgorithm, ActorCriticPolicy)
+Source = tuple[int, int] | None  # (index of the source model, primitive index in it), or None for a fresh primitive
+
+_EXTRACTOR_PREFIXES = ("features_extractor.", "pi_features_extractor.", "vf_features_extractor.")
+_PER_PRIMITIVE_PREFIXES = (
+    "pi_net.",
+    "vf_net.",
+    "encoder_mean.",
+    "encoder_log_std.",
+    "decoder_net.",
+    "action_net.",
+    "value_net.",
+)
+_GATE_HEAD_PREFIX = "gate_head."
+_FREEZE_KWARGS = ("frozen_slices", "frozen_primitives")
+
+
+# --- small helpers ------------------------------------------------------------------------------------------------
+def _policy_of(obj: Any, name: str = "model") -> ActorCriticPolicy:
+    if isinstance(obj, BaseAlgorithm):
+        policy = obj.policy
+    else:
+        policy = obj
+    if not isinstance(policy, ActorCriticPolicy):
+        raise TypeError(f"{name} must be an SB3 on-policy model or an ActorCriticPolicy, got {type(obj).__name__}")
+    return policy
+
+
+def _ensemble_of(obj: Any, name: str = "model") -> InfoBottleneckEnsemblePolicy:
+    policy = _policy_of(obj, name)
+    if not isinstance(policy, InfoBottleneckEnsemblePolicy):
+        raise TypeError(
+            f"{name} must use an InfoBottleneckEnsemblePolicy (sb3_primitives.PPO / A2C), got {type(policy).__name__}"
+        )
+    return policy
+
+
+def _check_indices(indices: Any, n_primitives: int, name: str = "indices", allow_repeats: bool = False) -> list[int]:
+    if isinstance(indices, (int, np.integer)) and not isinstance(indices, bool):
+        indices = [indices]
+    if not isinstance(indices, Sequence) or isinstance(indices, str):
+        raise TypeError(f"{name} must be an int or a sequence of ints, got {indices!r}")
+    result = []
+    for index in indices:
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            raise TypeError(f"{name} must contain ints, got {index!r}")
+        if not 0 <= index < n_primitives:
+            raise ValueError(f"{name}: primitive index {index} is out of range, allowed 0..{n_primitives - 1}")
+        result.append(int(index))
+    if not allow_repeats and len(set(result)) != len(result):
+        raise ValueError(f"{name} must not repeat a primitive, got {list(indices)}")
+    return result
+
+
+def _check_action_spaces(policies: Sequence[ActorCriticPolicy]) -> None:
+    reference = policies[0].action_space
+    for i, policy in enumerate(policies[1:], start=1):
+        space = policy.action_space
+        same = type(space) is type(reference) and space.shape == reference.shape
+        if same and isinstance(space, spaces.Discrete):
+            same = space.n == reference.n  # type: ignore[attr-defined]
+        if same and isinstance(space, spaces.MultiDiscrete):
+            same = bool(np.array_equal(space.nvec, reference.nvec))  # type: ignore[attr-defined]
+        if same and isinstance(space, spaces.Box):
+            same = bool(np.array_equal(space.low, reference.low) and np.array_equal(space.high, reference.high))  # type: ignore[attr-defined]
+        if not same:
+            raise ValueError(f"models must share one action space: model 0 has {reference}, model {i} has {space}")
+
+
+def _check_observation_growth(old: spaces.Space, new: spaces.Space) -> None:
+    """Same observation layout, or a 1-D Box ``x`` grown to ``[x, g]``; anything else is a ValueError."""
+    if isinstance(old, spaces.Box) and isinstance(new, spaces.Box):
+        if old.shape == new.shape:
+            return
+        if len(old.shape) != 1 or len(new.shape) != 1:
+            raise ValueError(f"only a 1-D Box observation can grow ([x] -> [x, g]); got shape {old.shape} -> {new.shape}")
+        if new.shape[0] < old.shape[0]:
+            raise ValueError(
+                f"the new observation must not be smaller than the old one: {old.shape[0]} -> {new.shape[0]} entries "
+                "(only growing [x] -> [x, g] is supported)"
+            )
+        return
+    if isinstance(old, spaces.Dict) and isinstance(new, spaces.Dict):
+        if set(old.spaces) != set(new.spaces):
+            raise ValueError(f"Dict observations must have the same keys: {sorted(old.spaces)} vs {sorted(new.spaces)}")
+        for key in old.spaces:
+            if old[key].shape != new[key].shape or type(old[key]) is not type(new[key]):
+                raise ValueError(f"observation {key!r} differs: {old[key]} vs {new[key]} (only 1-D Box growth is supported)")
+        return
+    if type(old) is not type(new) or old.shape != new.shape:
+        raise ValueError(f"observation spaces must match (or a 1-D Box may grow): {old} vs {new}")
+
+
+def _kind(key: str) -> str:
+    if key.startswith(_EXTRACTOR_PREFIXES):
+        return "extractor"
+    if key.startswith(_PER_PRIMITIVE_PREFIXES) or key == "log_std":
+        return "primitive"
+    if key.startswith(_GATE_HEAD_PREFIX):
+        return "gate_head"
+    return "shared"  # gate_extractor / gate_net, or any parameter of a flat policy
+
+
+def _copy_grow(target: th.Tensor, source: th.Tensor, key: str) -> None:
+    """Copy ``source`` into ``target``; if one axis grew (a new input), zero the new part (paper appendix F)."""
+    if target.shape == source.shape:
+        target.copy_(source)
+        return
+    grown = [t != s for t, s in zip(target.shape, source.shape, strict=False)]
+    if target.dim() != source.dim() or sum(grown) != 1 or any(t < s for t, s in zip(target.shape, source.shape, strict=True)):
+        raise ValueError(
+            f"cannot transfer parameter {key!r} of shape {tuple(source.shape)} to shape {tuple(target.shape)}: only an "
+            "observation that grows by appended entries ([x] -> [x, g]) is supported"
+        )
+    target.zero_()
+    target[tuple(slice(0, s) for s in source.shape)].copy_(source)
+
+
+# --- freezing -----------------------------------------------------------------------------------------------------
+def _zero_slices(grad: th.Tensor, dim: int, index: th.Tensor) -> th.Tensor:
+    return grad.index_fill(dim, index, 0.0)
+
+
+class SliceFreezingOptimizer:
+    """
+    Mixin for a ``torch.optim.Optimizer`` class that keeps chosen slices of stacked parameters fixed (frozen primitives).
+
+    Use through :func:`freeze_primitives`; the concrete classes are ``PrimitiveFreezing<Base>`` (e.g.
+    ``PrimitiveFreezingAdam``), built by :func:`freezing_optimizer_class`.
+
+    :param params: The parameters, in the policy's ``parameters()`` order
+    :param frozen_slices: For every parameter, ``None`` or ``[dim, [indices]]``: the slices to keep fixed
+    :param frozen_primitives: The frozen primitive indices (informative: what :func:`frozen_primitives` returns)
+    """
+
+    base_optimizer_class: type[th.optim.Optimizer]
+
+    def __init__(
+        self, params: Any, *args: Any, frozen_slices: Sequence[Any] = (), frozen_primitives: Sequence[int] = (), **kwargs: Any
+    ):
+        params = list(params)
+        super().__init__(params, *args, **kwargs)  # type: ignore[call-arg]
+        self.frozen_primitives = [int(k) for k in frozen_primitives]
+        flat = [p for group in self.param_groups for p in group["params"]]  # type: ignore[attr-defined]
+        if len(frozen_slices) != len(flat):
+            raise ValueError(f"frozen_slices must have one entry per parameter ({len(flat)}), got {len(frozen_slices)}")
+        self._frozen: list[tuple[th.Tensor, int, th.Tensor]] = []
+        self._hook_handles: list[Any] = []
+        for param, spec in zip(flat, frozen_slices, strict=True):
+            if spec is None:
+                continue
+            dim, indices = int(spec[0]), th.as_tensor(list(spec[1]), dtype=th.long, device=param.device)
+            self._frozen.append((param, dim, indices))
+            # (1) the frozen slices never contribute a gradient (nor to clip_grad_norm_ or the moments)
+            self._hook_handles.append(param.register_hook(functools.partial(_zero_slices, dim=dim, index=indices)))
+        self._snapshot: list[th.Tensor] = []
+        # (2) exact under momentum / weight decay: restore the frozen slices after every step
+        self.register_step_pre_hook(SliceFreezingOptimizer._take_snapshot)  # type: ignore[attr-defined]
+        self.register_step_post_hook(SliceFreezingOptimizer._restore_snapshot)  # type: ignore[attr-defined]
+
+    @staticmethod
+    def _take_snapshot(optimizer: SliceFreezingOptimizer, args: Any, kwargs: Any) -> None:
+        with th.no_grad():
+            optimizer._snapshot = [p.index_select(dim, idx).clone() for p, dim, idx in optimizer._frozen]
+
+    @staticmethod
+    def _restore_snapshot(optimizer: SliceFreezingOptimizer, args: Any, kwargs: Any) -> None:
+        with th.no_grad():
+            for (param, dim, index), saved in zip(optimizer._frozen, optimizer._snapshot, strict=True):
+                param.index_copy_(dim, index, saved)
+        optimizer._snapshot = []
+
+    def release(self) -> None:
+        """Remove the gradient hooks from the parameters (called when the optimizer is replaced)."""
+        for handle in self._hook_handles:
+            handle.remove()
+        self._hook_handles = []
+        self._frozen = []
+
+
+_FREEZING_CLASSES: dict[type, type] = {}
+_FREEZING_PREFIX = "PrimitiveFreezing"
+
+
+def freezing_optimizer_class(base: type[th.optim.Optimizer]) -> type[th.optim.Optimizer]:
+    """
+    :param base: A ``torch.optim.Optimizer`` subclass (Adam, RMSprop, ...)
+    :return: ``PrimitiveFreezing<Base>``: ``base`` with :class:`SliceFreezingOptimizer`, importable from this module
+        (so that SB3's save pickles it by reference)
+    """
+    if isinstance(base, type) and issubclass(base, SliceFreezingOptimizer):
+        return base
+    if not (isinstance(base, type) and issubclass(base, th.optim.Optimizer)):
+        raise TypeError(f"base must be a torch.optim.Optimizer subclass, got {base!r}")
+    if base not in _FREEZING_CLASSES:
+        name = _FREEZING_PREFIX + base.__name__
+        cls = type(
+            name, (SliceFreezingOptimizer, base), {"__module__": __name__, "__qualname__": name, "base_optimizer_class": base}
+        )
+        _FREEZING_CLASSES[base] = cls
+        if getattr(th.optim, base.__name__, None) is base:
+            globals()[name] = cls
+    return _FREEZING_CLASSES[base]
+
+
+def __getattr__(name: str) -> Any:  # PEP 562: unpickling PrimitiveFreezing<torch.optim class> in a fresh process
+    if name.startswith(_FREEZING_PREFIX):
+        base = getattr(th.optim, name[len(_FREEZING_PREFIX) :], None)
+        if isinstance(base, type) and issubclass(base, th.optim.Optimizer):
+            return freezing_optimizer_class(base)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+for _base in (th.optim.Adam, th.optim.AdamW, th.optim.RMSprop, th.optim.SGD):
+    freezing_optimizer_class(_base)
+
+
+def _base_optimizer(optimizer_class: type, optimizer_kwargs: dict[str, Any] | None) -> tuple[type, dict[str, Any]]:
+    kwargs = {k: v for k, v in (optimizer_kwargs or {}).items() if k not in _FREEZE_KWARGS}
+    if isinstance(optimizer_class, type) and issubclass(optimizer_class, SliceFreezingOptimizer):
+        return optimizer_class.base_optimizer_class, kwargs
+    return optimizer_class, kwargs
+
+
+def _frozen_slices(policy: InfoBottleneckEnsemblePolicy, frozen: Sequence[int]) -> list[Any]:
+    k = policy.n_primitives
+    specs: list[Any] = []
+    for name, param in policy.named_parameters():
+        kind = _kind(name)
+        if kind == "primitive":
+            specs.append([0, list(frozen)])
+        elif kind == "extractor" and not policy.share_primitive_trunk:
+            copies = param.shape[0] // k  # 1, or 2 without share_features_extractor (policy trunks, then value trunks)
+            specs.append([0, [r * k + f for r in range(copies) for f in frozen]])
+        else:
+            specs.append(None)
+    return specs
+
+
+def frozen_primitives(model: BaseAlgorithm | ActorCriticPolicy) -> list[int]:
+    """
+    :param model: A primitives model or policy
+    :return: The indices of its frozen primitives (sorted)
+    """
+    policy = _ensemble_of(model)
+    return sorted(int(k) for k in (policy.optimizer_kwargs or {}).get("frozen_primitives", []))
+
+
+def _set_frozen(obj: BaseAlgorithm | ActorCriticPolicy, frozen: Sequence[int]) -> None:
+    """Install an optimizer that keeps ``frozen`` fixed (or the plain base optimizer when empty), keeping its state."""
+    policy = _ensemble_of(obj)
+    frozen = sorted(set(frozen))
+    base_class, base_kwargs = _base_optimizer(policy.optimizer_class, policy.optimizer_kwargs)
+    if frozen:
+        optimizer_class = freezing_optimizer_class(base_class)
+        optimizer_kwargs = dict(base_kwargs, frozen_slices=_frozen_slices(policy, frozen), frozen_primitives=frozen)
+    else:
+        optimizer_class, optimizer_kwargs = base_class, base_kwargs
+    old = getattr(policy, "optimizer", None)
+    lr = old.param_groups[0]["lr"] if old is not None else policy._dummy_schedule(1.0)  # type: ignore[attr-defined]
+    optimizer = optimizer_class(policy.parameters(), lr=lr, **optimizer_kwargs)
+    if old is not None:
+        optimizer.load_state_dict(old.state_dict())  # same parameters, same base class: keep the moments
+        if isinstance(old, SliceFreezingOptimizer):
+            old.release()
+    policy.optimizer = optimizer
+    policy.optimizer_class = optimizer_class
+    policy.optimizer_kwargs = optimizer_kwargs
+    if isinstance(obj, BaseAlgorithm):  # what model.save stores and SB3's load rebuilds the policy from
+        obj.policy_kwargs = dict(obj.policy_kwargs, optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs)
+
+
+def freeze_primitives(model: ModelOrPolicy, indices: int | Sequence[int]) -> ModelOrPolicy:
+    """
+    Keep primitives fixed while the rest trains (fine-tuning after a transfer). In place; returns ``model``.
+
+    Their policy trunk, encoder, decoder, log-std, value trunk and value head do not move during ``learn()``, with any
+    optimizer (momentum included); the frozen set is saved with the model and re-applied by ``load``.
+
+    :param model: A primitives model (``sb3_primitives.PPO`` / ``A2C``) or policy
+    :param indices: Primitive(s) to freeze (added to those already frozen)
+    :return: ``model``
+    """
+    policy = _ensemble_of(model)
+    new = _check_indices(indices, policy.n_primitives, "indices")
+    _set_frozen(model, sorted(set(frozen_primitives(model)) | set(new)))
+    return model
+
+
+def unfreeze_primitives(model: ModelOrPolicy, indices: int | Sequence[int] | None = None) -> ModelOrPolicy:
+    """
+    Let frozen primitives train again. In place; returns ``model``.
+
+    :param model: A primitives model or policy
+    :param indices: Primitive(s) to unfreeze; None: all
+    :return: ``model``
+    """
+    policy = _ensemble_of(model)
+    remaining: set[int] = set()
+    if indices is not None:
+        remaining = set(frozen_primitives(model)) - set(_check_indices(indices, policy.n_primitives, "indices"))
+    _set_frozen(model, sorted(remaining))
+    return model
+
+
+# --- rebuilding with another K / observation space -----------------------------------------------------------------
+def _new_model(
+    model: BaseAlgorithm, env: Any, policy_updates: dict[str, Any], observation_space: spaces.Space | None
+) -> BaseAlgorithm:
+    """A fresh model of ``type(model)`` with ``model``'s saved attributes, built like ``BaseAlgorithm.load`` does."""
+    data = model.__dict__.copy()
+    exclude = set(model._excluded_save_params())
+    state_dicts, torch_variables = model._get_torch_save_params()
+    exclude.update(name.split(".")[0] for name in state_dicts + torch_variables)
+    for name in exclude:
+        data.pop(name, None)
+    data = copy.deepcopy(data)
+    base_class, base_kwargs = _base_optimizer(model.policy.optimizer_class, model.policy.optimizer_kwargs)
+    policy_kwargs = dict(data.get("policy_kwargs") or {})
+    policy_kwargs.update(optimizer_class=base_class, optimizer_kwargs=base_kwargs, **policy_updates)
+    data["policy_kwargs"] = policy_kwargs
+    data["_last_obs"] = None  # forces a reset before training (as SB3's load with an env)
+    data["_last_episode_starts"] = None
+    data["_last_original_obs"] = None
+    new = type(model)(policy=data["policy_class"], env=env, device=model.device, _init_setup_model=False)  # type: ignore[call-arg]
+    if new.env is not None:
+        data["n_envs"] = new.env.num_envs
+        data["observation_space"] = new.observation_space
+        data["action_space"] = new.action_space
+    elif observation_space is not None:
+        data["observation_space"] = observation_space
+    new.__dict__.update(data)
+    new._setup_model()
+    return new
+
+
+def _new_policy(
+    policy: ActorCriticPolicy, policy_updates: dict[str, Any], observation_space: spaces.Space
+) -> ActorCriticPolicy:
+    """A fresh policy of ``type(policy)``, built like ``BasePolicy.load`` does (constructor parameters)."""
+    data = policy._get_constructor_parameters()
+    base_class, base_kwargs = _base_optimizer(data["optimizer_class"], data.get("optimizer_kwargs"))
+    data.update(
+        optimizer_class=base_class, optimizer_kwargs=base_kwargs, observation_space=observation_space, **policy_updates
+    )
+    return type(policy)(**data).to(policy.device)
+
+
+def _observation_space_of(env: Any) -> spaces.Space:
+    if isinstance(env, spaces.Space):
+        return env
+    if isinstance(env, str):
+        with gym.make(env) as made:
+            return made.observation_space
+    if isinstance(env, (gym.Env, VecEnv)):
+        return env.observation_space
+    raise TypeError(f"env must be a gymnasium Env, a VecEnv, an env id or an observation Space, got {type(env).__name__}")
+
+
+def _fill_parameters(
+    new_policy: ActorCriticPolicy,
+    policies: Sequence[ActorCriticPolicy],
+    sources: Sequence[Source] | None,
+    scale_values: bool,
+) -> None:
+    """Copy every parameter slice of ``new_policy`` from its source (``sources[j]`` for new primitive j)."""
+    src_states = [p.state_dict() for p in policies]
+    state = {key: value.detach().clone() for key, value in new_policy.state_dict().items()}
+    used = sorted({s[0] for s in sources if s is not None}) if sources is not None else [0]
+    if not used:
+        raise ValueError("at least one primitive must come from an existing model")
+    k_new = len(sources) if sources is not None else 0
+    k_src = [getattr(p, "n_primitives", 0) for p in policies]
+    share_trunk = bool(getattr(new_policy, "share_primitive_trunk", False))
+    with th.no_grad():
+        for key, target in state.items():
+            kind = "shared" if sources is None else _kind(key)
+            if kind == "extractor" and share_trunk:
+                kind = "shared"
+            if kind == "shared":  # non-primitive: one source; combining distinct models needs them equal
+                reference = src_states[used[0]][key]
+                for m in used[1:]:
+                    if not th.equal(src_states[m][key], reference):
+                        raise ValueError(
+                            f"parameter {key!r} is shared by all primitives (shared trunk or learned gate) and differs "
+                            "between the models: their primitives cannot be combined"
+                        )
+                _copy_grow(target, reference, key)
+                continue
+            assert sources is not None
+            for j, source in enumerate(sources):
+                if source is None:
+                    continue  # a fresh primitive keeps the new model's initialisation
+                m, k = source
+                src = src_states[m][key]
+                if kind == "primitive":
+                    _copy_grow(target[j], src[k], key)
+                elif kind == "gate_head":  # the gate's output column of primitive k
+                    _copy_grow(target[..., j], src[..., k], key)
+                else:  # stacked extractors: [policy trunks (K), value trunks (K)] or K shared
+                    for r in range(target.shape[0] // k_new):
+                        _copy_grow(target[r * k_new + j], src[r * k_src[m] + k], key)
+        if sources is not None and scale_values:  # value heads: keep V = sum_k V_k (module docstring)
+            counts = Counter(s for s in sources if s is not None)
+            for j, source in enumerate(sources):
+                if source is not None:
+                    scale = 1.0 / (counts[source] * len(used))
+                    state["value_net.weight"][j] *= scale
+                    state["value_net.bias"][j] *= scale
+    new_policy.load_state_dict(state)
+
+
+def _rebuild(
+    template: ModelOrPolicy,
+    items: Sequence[Any],
+    sources: Sequence[Source] | None,
+    env: Any = None,
+    scale_values: bool = True,
+) -> ModelOrPolicy:
+    """Build an object like ``template`` holding the primitives ``sources`` of ``items`` (None: a flat copy)."""
+    policies = [_policy_of(item, f"models[{i}]") for i, item in enumerate(items)]
+    _check_action_spaces(policies)
+    old_space = policies[0].observation_space
+    new_space = _observation_space_of(env) if env is not None else old_space
+    _check_observation_growth(old_space, new_space)
+    updates: dict[str, Any] = {} if sources is None else {"n_primitives": len(sources)}
+    if isinstance(template, BaseAlgorithm):
+        if env is None:
+            env = template.get_env()
+        elif isinstance(env, spaces.Space):
+            env = None
+        new: Any = _new_model(template, env, updates, new_space)
+        new_policy = new.policy
+    else:
+        new = new_policy = _new_policy(template, updates, new_space)
+    _fill_parameters(new_policy, policies, sources, scale_values)
+    if sources is not None:  # a primitive copied from a frozen one stays frozen
+        frozen_src = [set(frozen_primitives(p)) for p in policies]
+        frozen = [j for j, s in enumerate(sources) if s is not None and s[1] in frozen_src[s[0]]]
+        if frozen:
+            _set_frozen(new, frozen)
+    return new
+
+
+# --- public API ---------------------------------------------------------------------------------------------------
+def transfer_to_env(
+    model: ModelOrPolicy,
+    env: Any,
+    primitives: Sequence[int] | None = None,
+    scale_values: bool = True,
+) -> ModelOrPolicy:
+    """
+    Copy a model's primitives into a new model for another environment (paper §4.2: retrain, AntMaze).
+
+    The observation layout may be the same, or a 1-D Box ``x`` may grow to ``[x, g]``: the new inputs get zero
+    weights, so the result acts exactly as before until it learns to use ``g``. A flat SB3 model (``ActorCriticPolicy``)
+    can be transferred too (``primitives`` must then be None).
+
+    :param model: A trained model (or policy)
+    :param env: The new environment (Env, VecEnv or id); for a policy, also an observation ``Space``
+    :param primitives: Which primitives to copy, in order, repeats allowed (``[0, 0, 0, 0]``: four copies of
+        primitive 0, appendix F); None: all of them
+    :param scale_values: Rescale copied value heads so that ``V`` is preserved (module docstring)
+    :return: A new model of the same class (new optimizer and rollout buffer; ``learn()`` continues)
+    """
+    policy = _policy_of(model)
+    if not isinstance(policy, InfoBottleneckEnsemblePolicy):
+        if primitives is not None:
+            raise TypeError(f"primitives can only be chosen for an InfoBottleneckEnsemblePolicy, got {type(policy).__name__}")
+        return _rebuild(model, [model], None, env)
+    chosen = (
+        list(range(policy.n_primitives))
+        if primitives is None
+        else _check_indices(primitives, policy.n_primitives, "primitives", allow_repeats=True)
+    )
+    if not chosen:
+        raise ValueError("primitives must name at least one primitive")
+    return _rebuild(model, [model], [(0, k) for k in chosen], env, scale_values)
+
+
+def combine(*models: Any, env: Any = None, scale_values: bool = True) -> Any:
+    """
+    One ensemble of ``K1 + K2 + ...`` primitives from several models / policies (paper §4.2, copy and combine).
+
+    The primitives keep their order (model 0's first). Combining a model with a copy of itself gives the same action
+    distribution (``alpha`` halves per copy, the mixture is unchanged) and, with ``scale_values``, the same value.
+
+    :param models: Models (or policies) with the same action and observation spaces and the same architecture
+    :param env: Env of the result (default: the first model's)
+    :param scale_values: Rescale the value heads so that ``V`` is the mean of the models' values (module docstring)
+    :return: A new object of the first one's class
+    """
+    if len(models) == 1 and isinstance(models[0], (list, tuple)):
+        models = tuple(models[0])
+    if len(models) < 1:
+        raise ValueError("combine needs at least one model")
+    policies = [_ensemble_of(m, f"models[{i}]") for i, m in enumerate(models)]
+    _check_action_spaces(policies)
+    reference = policies[0]
+    ignore = ("n_primitives", "lr_schedule", "optimizer_class", "optimizer_kwargs", "observation_space", "action_space")
+    ref_params = {k: v for k, v in reference._get_constructor_parameters().items() if k not in ignore}
+    for i, policy in enumerate(policies[1:], start=1):
+        if policy.observation_space != reference.observation_space:
+            raise ValueError(
+                f"models must share one observation space: model 0 has {reference.observation_space}, model {i} has "
+                f"{policy.observation_space} (transfer_to_env first)"
+            )
+        params = {k: v for k, v in policy._get_constructor_parameters().items() if k not in ignore}
+        diff = sorted(k for k in ref_params if params.get(k) != ref_params[k])
+        if diff:
+            raise ValueError(f"models must have the same architecture: model {i} differs from model 0 in {diff}")
+    sources = [(m, k) for m, policy in enumerate(policies) for k in range(policy.n_primitives)]
+    return _rebuild(models[0], models, sources, env, scale_values)
+
+
+def add_primitives(
+    model: ModelOrPolicy,
+    n_fresh: int = 0,
+    copies: Sequence[int] = (),
+    scale_values: bool = True,
+) -> ModelOrPolicy:
+    """
+    Add primitives: copies of existing ones and / or freshly initialised ones (appended in that order).
+
+    :param model: A primitives model or policy
+    :param n_fresh: Number of new, freshly initialised primitives
+    :param copies: Existing primitives to copy (repeats allowed)
+    :param scale_values: A primitive and its copies share its value head (``V`` preserved by the copies)
+    :return: A new object of the same class with ``K + len(copies) + n_fresh`` primitives
+    """
+    policy = _ensemble_of(model)
+    if isinstance(n_fresh, bool) or not isinstance(n_fresh, (int, np.integer)) or n_fresh < 0:
+        raise ValueError(f"n_fresh must be an integer >= 0, got {n_fresh!r}")
+    copied = _check_indices(list(copies), policy.n_primitives, "copies", allow_repeats=True)
+    if n_fresh == 0 and not copied:
+        raise ValueError("add_primitives needs n_fresh >= 1 or at least one index in copies")
+    sources: list[Source] = [(0, k) for k in range(policy.n_primitives)] + [(0, k) for k in copied] + [None] * int(n_fresh)
+    return _rebuild(model, [model], sources, None, scale_values)
+
+
+def remove_primitives(model: ModelOrPolicy, indices: int | Sequence[int]) -> ModelOrPolicy:
+    """
+    Remove primitives; the selection ``alpha`` renormalises over the rest (the softmax runs over the remaining ones).
+
+    :param model: A primitives model or policy
+    :param indices: Primitive(s) to remove
+    :return: A new object of the same class with the remaining primitives, in their order
+    """
+    policy = _ensemble_of(model)
+    removed = set(_check_indices(indices, policy.n_primitives, "indices"))
+    kept = [k for k in range(policy.n_primitives) if k not in removed]
+    if not kept:
+        raise ValueError(f"cannot remove every primitive ({policy.n_primitives} of {policy.n_primitives}): keep at least one")
+    return _rebuild(model, [model], [(0, k) for k in kept], None, scale_values=False)
+
+
+__all__ = [
+    "SliceFreezingOptimizer",
+    "add_primitives",
+    "combine",
+    "freeze_primitives",
+    "freezing_optimizer_class",
+    "frozen_primitives",
+    "remove_primitives",
+    "transfer_to_env",
+    "unfreeze_primitives",
+]
