@@ -1,0 +1,198 @@
+"""Rollout recorder: a GIF / MP4 of episodes with the acting primitive and the selection weights alpha on every frame.
+
+Each frame is the env's ``rgb_array`` render of the state in which the action was chosen (one frame per step),
+scaled up (nearest neighbour) to at least ``min_height`` pixels, with a panel underneath: the step, the acting
+primitive in its colour (the colours of :func:`sb3_primitives.plots.primitive_colors`) and one bar per primitive for
+``alpha_k``, the acting one outlined. Drawn with PIL, written with imageio (GIF with Pillow, MP4 with imageio-ffmpeg).
+
+MiniGrid: ``gym.make("Primitives-Pickup-v0", render_mode="rgb_array")``. MuJoCo (AntMaze) on a machine without a
+display: set ``MUJOCO_GL=egl`` (or ``osmesa``) before MuJoCo is imported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any
+
+import gymnasium as gym
+import imageio.v3 as iio
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from PIL import Image, ImageDraw, ImageFont
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.plots import primitive_colors
+
+VIDEO_FORMATS = (".gif", ".mp4")
+_PANEL_HEIGHT = 64
+
+
+@dataclasses.dataclass
+class RolloutRecording:
+    """
+    What :func:`record_rollout` recorded (N steps, K primitives).
+
+    :param path: The file written
+    :param chosen: Acting primitive per step ``(N,)`` (one frame each)
+    :param alphas: Selection weights per step ``(N, K)``
+    :param rewards: Reward per step ``(N,)``
+    :param episode: Episode index per step ``(N,)``
+    """
+
+    path: str
+    chosen: np.ndarray
+    alphas: np.ndarray
+    rewards: np.ndarray
+    episode: np.ndarray
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.chosen)
+
+
+def annotate_frame(
+    frame: np.ndarray,
+    alpha: np.ndarray,
+    chosen: int,
+    step: int | None = None,
+    min_height: int = 256,
+) -> np.ndarray:
+    """
+    Scale a frame up and draw the acting primitive and alpha under it.
+
+    :param frame: RGB frame ``(H, W, 3)`` uint8
+    :param alpha: Selection weights ``(K,)``
+    :param chosen: The acting primitive
+    :param step: Step number to print (also keeps consecutive GIF frames distinct), or None
+    :param min_height: Scale the frame by an integer factor to at least this height
+    :return: The annotated frame, ``(H', W', 3)`` uint8 with both sides multiples of 16 (what video codecs want)
+    """
+    frame = np.asarray(frame)
+    if frame.ndim != 3 or frame.shape[2] != 3:
+        raise ValueError(f"frame must be an (H, W, 3) RGB array, got shape {frame.shape}")
+    alpha = np.asarray(alpha, dtype=np.float64).reshape(-1)
+    k = len(alpha)
+    if not 0 <= int(chosen) < k:
+        raise ValueError(f"chosen must be in [0, {k}), got {chosen}")
+    if frame.dtype != np.uint8:
+        frame = np.clip(frame, 0, 255).astype(np.uint8)
+    scale = max(1, int(np.ceil(min_height / frame.shape[0])))
+    image = Image.fromarray(frame).resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.Resampling.NEAREST)
+    width = max(image.width, 40 * k + 16)
+    width, height = 16 * int(np.ceil(width / 16)), 16 * int(np.ceil((image.height + _PANEL_HEIGHT) / 16))
+    canvas = Image.new("RGB", (width, height), (255, 255, 255))
+    canvas.paste(image, ((width - image.width) // 2, 0))
+    draw = ImageDraw.Draw(canvas)
+    colors = [tuple(int(255 * c) for c in rgb) for rgb in primitive_colors(k)]
+    font = ImageFont.load_default(size=14)
+    top = image.height + 4
+    label = f"primitive {int(chosen)} acts" if step is None else f"t={step}  primitive {int(chosen)} acts"
+    draw.text((8, top), label, fill=colors[int(chosen)], font=font)
+    # alpha bars
+    bar_top, bar_bottom = top + 20, height - 14
+    slot = (width - 16) / k
+    for i in range(k):
+        x0 = 8 + i * slot + 0.15 * slot
+        x1 = 8 + (i + 1) * slot - 0.15 * slot
+        y0 = bar_bottom - alpha[i] * (bar_bottom - bar_top)
+        draw.rectangle((x0, bar_top, x1, bar_bottom), outline=(200, 200, 200))
+        draw.rectangle((x0, y0, x1, bar_bottom), fill=colors[i])
+        if i == int(chosen):
+            draw.rectangle((x0 - 2, bar_top - 2, x1 + 2, bar_bottom + 2), outline=(0, 0, 0), width=2)
+        draw.text((x0, bar_bottom + 1), f"a{i} {alpha[i]:.2f}", fill=(0, 0, 0), font=ImageFont.load_default(size=10))
+    return np.asarray(canvas)
+
+
+def record_rollout(
+    model: BaseAlgorithm,
+    env: gym.Env,
+    path: str,
+    n_episodes: int = 1,
+    max_steps: int = 1000,
+    deterministic: bool = True,
+    fps: int = 8,
+    min_height: int = 256,
+    seed: int | None = None,
+) -> RolloutRecording:
+    """
+    Run episodes and write them as a GIF or MP4, one annotated frame per step.
+
+    :param model: A ``sb3_primitives`` model
+    :param env: A gymnasium env (not a VecEnv) with ``render_mode="rgb_array"``, whose observations the model takes
+    :param path: Output file, ``.gif`` or ``.mp4``
+    :param n_episodes: Number of episodes
+    :param max_steps: At most this many steps in all (the recording stops there)
+    :param deterministic: Noise-free encoder, the most informed primitive acts with its mode (``model.predict``)
+    :param fps: Frames per second
+    :param min_height: Frames are scaled up to at least this height
+    :param seed: Seed of the first reset
+    :return: The recording's per-step data
+    """
+    policy: Any = getattr(model, "policy", None)
+    if not hasattr(policy, "primitive_forward"):
+        raise TypeError(f"model must have an InfoBottleneckEnsemblePolicy, got {type(policy).__name__}")
+    if isinstance(env, VecEnv) or not isinstance(env, gym.Env):
+        raise TypeError(f"env must be a gymnasium.Env with render_mode='rgb_array' (not a VecEnv), got {type(env).__name__}")
+    if env.render_mode != "rgb_array":
+        raise ValueError(f"env must be made with render_mode='rgb_array', got render_mode={env.render_mode!r}")
+    extension = os.path.splitext(path)[1].lower()
+    if extension not in VIDEO_FORMATS:
+        raise ValueError(f"path must end with one of {VIDEO_FORMATS}, got {path!r}")
+    for name, value in (("n_episodes", n_episodes), ("max_steps", max_steps), ("fps", fps), ("min_height", min_height)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+    policy.set_training_mode(False)
+    frames, chosen_list, alphas_list, rewards, episodes = [], [], [], [], []
+    obs, _ = env.reset(seed=seed)
+    episode = 0
+    while episode < n_episodes and len(frames) < max_steps:
+        frame = env.render()
+        obs_t = policy.obs_to_tensor(obs)[0]
+        with th.no_grad():
+            noise = None if deterministic else policy.sample_noise(1)
+            outputs = policy.primitive_forward(obs_t, noise, with_values=False)
+            dist = policy.distribution_from_outputs(outputs)
+            action = dist.get_actions(deterministic=deterministic)
+        chosen = int(dist.chosen[0])
+        alpha = outputs.log_alpha[0].exp().cpu().numpy()
+        frames.append(annotate_frame(frame, alpha, chosen, step=len(frames), min_height=min_height))
+        chosen_list.append(chosen)
+        alphas_list.append(alpha)
+        episodes.append(episode)
+        action = action.cpu().numpy().reshape(env.action_space.shape)
+        if isinstance(env.action_space, spaces.Box):
+            action = np.clip(action, env.action_space.low, env.action_space.high)
+        elif isinstance(env.action_space, spaces.Discrete):
+            action = int(action)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        rewards.append(float(reward))
+        if terminated or truncated:
+            episode += 1
+            if episode < n_episodes:
+                obs, _ = env.reset()
+    # all frames the same size (the render size may not change within an episode, but be safe)
+    height, width = max(f.shape[0] for f in frames), max(f.shape[1] for f in frames)
+    stacked = np.full((len(frames), height, width, 3), 255, dtype=np.uint8)
+    for i, f in enumerate(frames):
+        stacked[i, : f.shape[0], : f.shape[1]] = f
+    folder = os.path.dirname(path)
+    if folder:
+        os.makedirs(folder, exist_ok=True)
+    if extension == ".gif":
+        iio.imwrite(path, stacked, extension=".gif", duration=1000 / fps, loop=0)
+    else:
+        iio.imwrite(path, stacked, extension=".mp4", plugin="FFMPEG", fps=fps)
+    return RolloutRecording(
+        path=path,
+        chosen=np.array(chosen_list, dtype=np.int64),
+        alphas=np.stack(alphas_list),
+        rewards=np.array(rewards),
+        episode=np.array(episodes, dtype=np.int64),
+    )
+
+
+__all__ = ["VIDEO_FORMATS", "RolloutRecording", "annotate_frame", "record_rollout"]
