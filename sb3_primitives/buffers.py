@@ -35,6 +35,7 @@ class PrimitivesRolloutBufferSamples(NamedTuple):
 
 
 _PRIMITIVE_FIELDS = ("noise", "alphas", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards")
+_PER_STEP_FIELDS = ("chosen", "env_rewards")
 
 
 class _PrimitiveFieldsMixin:
@@ -130,7 +131,11 @@ class _PrimitiveFieldsMixin:
                 self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])  # type: ignore[attr-defined]
 
     def _primitive_samples(self, base: NamedTuple, batch_inds: np.ndarray) -> PrimitivesRolloutBufferSamples:
-        extras = (self.__dict__[name][batch_inds] for name in _PRIMITIVE_FIELDS)
+        # swap_and_flatten makes (T, E) fields (T * E, 1): flatten those like SB3 flattens values and log-probs
+        extras = (
+            self.__dict__[name][batch_inds].reshape(-1) if name in _PER_STEP_FIELDS else self.__dict__[name][batch_inds]
+            for name in _PRIMITIVE_FIELDS
+        )
         return PrimitivesRolloutBufferSamples(*base, *(self.to_torch(x) for x in extras))  # type: ignore[attr-defined]
 
 

@@ -1,0 +1,346 @@
+"""The policy, its distributions and the competitive update terms."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.envs import (
+    FakeImageEnv,
+    IdentityEnv,
+    IdentityEnvBox,
+    IdentityEnvMultiBinary,
+    IdentityEnvMultiDiscrete,
+    SimpleMultiObsEnv,
+)
+
+from sb3_primitives import A2C, PPO, InfoBottleneckEnsembleCnnPolicy, InfoBottleneckEnsemblePolicy
+from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.losses import (
+    a2c_surrogate,
+    information_terms,
+    isolate,
+    isolated_log_prob,
+    l_reg_lse_form,
+    ppo_surrogate,
+)
+
+ACTION_ENVS = {
+    "discrete": lambda: IdentityEnv(4, ep_length=20),
+    "multidiscrete": lambda: IdentityEnvMultiDiscrete(2, ep_length=20),
+    "multibinary": lambda: IdentityEnvMultiBinary(3, ep_length=20),
+    "box": lambda: IdentityEnvBox(eps=0.5, ep_length=20),
+}
+
+
+def make_policy(env: gym.Env, **kwargs) -> InfoBottleneckEnsemblePolicy:
+    return InfoBottleneckEnsemblePolicy(env.observation_space, env.action_space, lambda _: 1e-3, **kwargs)
+
+
+def per_primitive_parameters(policy: InfoBottleneckEnsemblePolicy) -> dict[str, th.Tensor]:
+    """Parameters stacked over primitives (leading axis K); the shared gate is not one of them."""
+    k = policy.n_primitives
+    return {
+        name: p
+        for name, p in policy.named_parameters()
+        if not name.startswith("gate_") and p.shape[0] == k
+    }
+
+
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+@pytest.mark.parametrize("action_kind", list(ACTION_ENVS))
+def test_ratio_is_one_at_zero_lr(selection: str, action_kind: str):
+    """The stored encoder noise (and choice) make PPO's ratio exactly 1 before any update."""
+    env = ACTION_ENVS[action_kind]()
+    model = PPO(
+        "MlpPolicy",
+        env,
+        learning_rate=0.0,
+        n_steps=64,
+        batch_size=32,
+        n_epochs=2,
+        seed=1,
+        policy_kwargs=dict(n_primitives=3, latent_dim=4, selection=selection),
+    )
+    model.learn(64)
+    assert model.logger.name_to_value["train/clip_fraction"] == 0.0
+    assert abs(model.logger.name_to_value["train/approx_kl"]) < 1e-6
+    # The same samples with fresh noise: the ratio is no longer 1 (what the stored noise prevents).
+    batch = next(model.rollout_buffer.get(64))
+    actions = batch.actions.long().flatten() if action_kind == "discrete" else batch.actions
+    with th.no_grad():
+        stored = model.policy.evaluate_primitives(batch.observations, actions, batch.noise, batch.chosen)
+        fresh = model.policy.evaluate_primitives(batch.observations, actions, th.randn_like(batch.noise), batch.chosen)
+        log_prob_stored = stored[1].combine_log_prob(stored[0].log_alpha, stored[2], batch.chosen)
+        log_prob_fresh = fresh[1].combine_log_prob(fresh[0].log_alpha, fresh[2], batch.chosen)
+    th.testing.assert_close(log_prob_stored, batch.old_log_prob, rtol=0, atol=1e-5)
+    assert (log_prob_fresh - batch.old_log_prob).abs().max() > 1e-3
+
+
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+def test_stock_sb3_ratio_is_one_at_zero_lr(selection: str):
+    """With stock SB3 PPO the encoder is noise-free (z = mu), so the ratio stays exact too."""
+    from stable_baselines3 import PPO as StockPPO
+
+    with pytest.warns(UserWarning, match="sb3_primitives.PPO"):
+        model = StockPPO(
+            InfoBottleneckEnsemblePolicy,
+            IdentityEnvBox(eps=0.5, ep_length=20),
+            learning_rate=0.0,
+            n_steps=64,
+            batch_size=32,
+            n_epochs=2,
+            seed=0,
+            policy_kwargs=dict(n_primitives=3, latent_dim=4, selection=selection),
+        )
+        model.learn(64)
+    assert model.logger.name_to_value["train/clip_fraction"] == 0.0
+
+
+def test_stock_sb3_warns():
+    from stable_baselines3 import A2C as StockA2C
+
+    with pytest.warns(UserWarning) as record:
+        model = StockA2C(InfoBottleneckEnsemblePolicy, "CartPole-v1", n_steps=8, policy_kwargs=dict(n_primitives=2))
+        model.learn(64)
+    messages = [str(w.message) for w in record if "sb3_primitives.PPO" in str(w.message)]
+    assert len(messages) == 1, "the warning is issued once"
+    # Our own algorithms never warn.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        A2C("MlpPolicy", "CartPole-v1", n_steps=8, policy_kwargs=dict(n_primitives=2)).learn(32)
+
+
+def test_l_reg_identity():
+    """sum_k alpha_k L_k == LSE(L) - H(alpha) with alpha = softmax(L) (paper appendix A)."""
+    gen = th.Generator().manual_seed(0)
+    info_costs = th.rand(64, 5, generator=gen) * 10
+    alpha = th.softmax(info_costs, dim=-1)
+    _, l_reg = information_terms(info_costs, alpha)
+    th.testing.assert_close(l_reg, l_reg_lse_form(info_costs).mean())
+    th.testing.assert_close((alpha * info_costs).sum(-1), l_reg_lse_form(info_costs))
+
+
+def test_isolate():
+    x = th.randn(3, 4, requires_grad=True)
+    m = isolate(x)
+    th.testing.assert_close(m, x.detach().unsqueeze(1).expand(3, 4, 4))
+    m[:, 2, :].sum().backward()
+    expected = th.zeros(3, 4)
+    expected[:, 2] = 1.0
+    th.testing.assert_close(x.grad, expected)
+
+
+def _batch(policy: InfoBottleneckEnsemblePolicy, env: gym.Env, n: int = 32):
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(n)]))
+    noise = policy.sample_noise(n)
+    with th.no_grad():
+        outputs = policy.primitive_forward(obs, noise)
+        dist = policy.distribution_from_outputs(outputs)
+        actions = dist.get_actions()
+        chosen = dist.chosen
+    return obs, noise, actions, chosen
+
+
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+@pytest.mark.parametrize("gating", ["information", "learned"])
+def test_isolated_gradients(selection: str, gating: str):
+    """With only primitive j's advantage non-zero, the policy-gradient term moves only primitive j."""
+    th.manual_seed(0)
+    env = gym.make("CartPole-v1")
+    policy = make_policy(env, n_primitives=4, latent_dim=3, selection=selection, gating=gating)
+    obs, noise, actions, chosen = _batch(policy, env)
+    outputs, dist, log_pi = policy.evaluate_primitives(obs, actions, noise, chosen)
+    log_prob_k = isolated_log_prob(dist, outputs.gate_logits, log_pi, chosen, gating)
+    old_log_prob = dist.combine_log_prob(outputs.log_alpha, log_pi, chosen).detach()
+    j = 2
+    advantages = th.zeros(32, 4)
+    advantages[:, j] = th.randn(32)
+    # The stored action must come from primitive j for the gradient to reach it in argmax / sample modes.
+    if selection != "mixture":
+        chosen = th.full_like(chosen, j)
+        log_prob_k = isolated_log_prob(dist, outputs.gate_logits, log_pi, chosen, gating)
+    loss, _ = ppo_surrogate(log_prob_k, old_log_prob, advantages, clip_range=0.2)
+    policy.zero_grad()
+    loss.backward()
+    moved = 0
+    for name, param in per_primitive_parameters(policy).items():
+        if param.grad is None:
+            continue
+        others = th.cat([param.grad[:j], param.grad[j + 1 :]])
+        assert others.abs().max() == 0, f"{name}: a primitive other than {j} received gradient"
+        moved += int(param.grad[j].abs().max() > 0)
+    assert moved > 0, "primitive j received no gradient"
+
+
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+@pytest.mark.parametrize("gating", ["information", "learned"])
+def test_isolated_gradients_without_split_equal_joint(selection: str, gating: str):
+    """reward_split=False: every primitive with the total advantage gives exactly the joint gradient."""
+    th.manual_seed(1)
+    env = gym.make("CartPole-v1")
+    policy = make_policy(env, n_primitives=3, latent_dim=2, selection=selection, gating=gating)
+    obs, noise, actions, chosen = _batch(policy, env)
+    advantages = th.randn(32)
+
+    def grads(isolated: bool) -> dict[str, th.Tensor]:
+        policy.zero_grad()
+        outputs, dist, log_pi = policy.evaluate_primitives(obs, actions, noise, chosen)
+        if isolated:
+            log_prob = isolated_log_prob(dist, outputs.gate_logits, log_pi, chosen, gating)
+            loss = a2c_surrogate(log_prob, advantages.unsqueeze(-1).expand(-1, 3))
+        else:
+            log_prob = dist.combine_log_prob(outputs.log_alpha, log_pi, chosen).unsqueeze(-1)
+            loss = a2c_surrogate(log_prob, advantages.unsqueeze(-1))
+        loss.backward()
+        return {n: p.grad.clone() for n, p in policy.named_parameters() if p.grad is not None}
+
+    joint, iso = grads(False), grads(True)
+    # (A learned gate is no primitive's: it is live in all K rows, so the algorithm takes the joint path instead.)
+    assert iso.keys() == joint.keys()
+    for name in per_primitive_parameters(policy):
+        if name in joint:
+            th.testing.assert_close(iso[name], joint[name], msg=name)
+
+
+def test_information_gating_is_softmax_of_costs():
+    env = gym.make("CartPole-v1")
+    policy = make_policy(env, n_primitives=3, temperature=0.5)
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(8)]))
+    costs, alpha = policy.primitive_weights(obs)
+    th.testing.assert_close(alpha, th.softmax(costs / 0.5, dim=-1))
+    assert th.all(costs >= 0)
+
+
+def test_info_costs_stay_finite():
+    env = gym.make("CartPole-v1")
+    policy = make_policy(env, n_primitives=2)
+    with th.no_grad():
+        for param in policy.encoder_log_std.parameters():
+            param.fill_(1e4)
+        for param in policy.encoder_mean.parameters():
+            param.fill_(1e3)
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(8)]))
+    outputs = policy.primitive_forward(obs, policy.sample_noise(8))
+    assert th.isfinite(outputs.info_costs).all() and th.isfinite(outputs.log_alpha).all()
+
+
+@pytest.mark.parametrize("action_kind", list(ACTION_ENVS))
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+def test_distribution_log_prob_matches_sampling(action_kind: str, selection: str):
+    """Mixture log-probs are normalised: for a Discrete space, exp(log_prob) sums to 1 over the actions."""
+    env = ACTION_ENVS[action_kind]()
+    policy = make_policy(env, n_primitives=3, selection=selection)
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(5)]))
+    dist = policy.get_distribution(obs)
+    actions = dist.get_actions()
+    log_prob = dist.log_prob(actions)
+    entropy = dist.entropy()
+    assert log_prob.shape == (5,) and entropy.shape == (5,)
+    assert th.isfinite(log_prob).all() and th.isfinite(entropy).all()
+    if action_kind == "discrete":
+        n = env.action_space.n
+        dist.chosen = None
+        total = sum(dist.log_prob(th.full((5,), a)).exp() for a in range(n))
+        if selection != "argmax":
+            th.testing.assert_close(total, th.ones(5))
+
+
+def test_mixture_categorical_entropy_is_exact():
+    env = IdentityEnv(5)
+    policy = make_policy(env, n_primitives=3, selection="mixture")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(4)]))
+    dist = policy.get_distribution(obs)
+    probs = th.stack([dist.log_prob(th.full((4,), a)).exp() for a in range(5)], dim=-1)
+    th.testing.assert_close(dist.entropy(), -(probs * probs.log()).sum(-1))
+
+
+@pytest.mark.parametrize(
+    "make_env, policy",
+    [
+        (lambda: SimpleMultiObsEnv(random_start=False), "MultiInputPolicy"),
+        (lambda: FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=True), "CnnPolicy"),
+        (lambda: gym.make("FrozenLake-v1"), "MlpPolicy"),  # Discrete observations
+    ],
+)
+@pytest.mark.parametrize("algo", [PPO, A2C])
+def test_observation_spaces(make_env, policy: str, algo):
+    kwargs = dict(n_steps=16, batch_size=16) if algo is PPO else dict(n_steps=4)
+    model = algo(policy, make_env(), policy_kwargs=dict(n_primitives=2, latent_dim=4), **kwargs)
+    model.learn(32)
+    obs, _ = model.get_env().envs[0].reset(seed=0), None
+    action, _ = model.predict(model.get_env().reset(), deterministic=True)
+    assert model.get_env().action_space.contains(action[0])
+
+
+@pytest.mark.parametrize("share_features_extractor", [True, False])
+@pytest.mark.parametrize("share_primitive_trunk", [True, False])
+def test_extractor_layouts(share_features_extractor: bool, share_primitive_trunk: bool):
+    env = SimpleMultiObsEnv(random_start=False)
+    model = PPO(
+        "MultiInputPolicy",
+        env,
+        n_steps=16,
+        batch_size=16,
+        policy_kwargs=dict(
+            n_primitives=3, share_features_extractor=share_features_extractor, share_primitive_trunk=share_primitive_trunk
+        ),
+    )
+    expected = (1 if share_primitive_trunk else 3) * (1 if share_features_extractor else 2)
+    assert model.policy.features_extractor.n == expected
+    stacked = list(model.policy.features_extractor.stacked_params.values())
+    assert stacked and all(p.shape[0] == expected for p in stacked)
+    model.learn(32)
+
+
+def test_extractor_instances_are_independent():
+    """Each primitive owns its extractor: different initial weights, different features."""
+    env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=True)
+    policy = PPO("CnnPolicy", env, n_steps=16, batch_size=16, policy_kwargs=dict(n_primitives=2)).policy
+    assert isinstance(policy, InfoBottleneckEnsembleCnnPolicy)
+    obs = policy.obs_to_tensor(policy.observation_space.sample())[0].float()
+    features = policy.features_extractor(obs / 255.0)
+    assert features.shape[0] == 2 and not th.allclose(features[0], features[1])
+
+
+@pytest.mark.parametrize(
+    "kwargs, error",
+    [
+        (dict(n_primitives=0), "n_primitives"),
+        (dict(n_primitives=2.5), "n_primitives"),
+        (dict(latent_dim=0), "latent_dim"),
+        (dict(selection="best"), "selection"),
+        (dict(gating="meta"), "gating"),
+        (dict(temperature=0.0), "temperature"),
+        (dict(temperature=-1.0), "temperature"),
+        (dict(temperature=float("nan")), "temperature"),
+        (dict(decoder_net_arch=[0]), "decoder_net_arch"),
+    ],
+)
+def test_bad_arguments(kwargs: dict, error: str):
+    with pytest.raises(ValueError, match=error):
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=kwargs)
+
+
+def test_bad_arguments_algorithm():
+    with pytest.raises(ValueError, match="use_sde"):
+        PPO("MlpPolicy", "Pendulum-v1", use_sde=True)
+    with pytest.raises(ValueError, match="use_sde"):
+        make_policy(gym.make("Pendulum-v1"), use_sde=True)
+    with pytest.raises(ValueError, match="beta_ind"):
+        PPO("MlpPolicy", "CartPole-v1", beta_ind=-0.1)
+    with pytest.raises(ValueError, match="beta_reg"):
+        A2C("MlpPolicy", "CartPole-v1", beta_reg=float("inf"))
+    with pytest.raises(ValueError, match="reward_share_coef"):
+        A2C("MlpPolicy", "CartPole-v1", reward_share_coef=-1)
+    with pytest.raises(TypeError, match="reward_split"):
+        A2C("MlpPolicy", "CartPole-v1", reward_split="yes")
+    with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        PPO(ActorCriticPolicy, "CartPole-v1")
+    for action_space in (spaces.Dict({"a": spaces.Discrete(2)}), spaces.Tuple((spaces.Discrete(2),))):
+        with pytest.raises(TypeError, match="action_space"):
+            InfoBottleneckEnsemblePolicy(spaces.Box(-1, 1, (3,)), action_space, lambda _: 1e-3)
