@@ -388,8 +388,8 @@ def test_extractor_shapes_padding_and_direction():
     longer = {**pre, "mission": th.cat([pre["mission"], th.zeros(6, 5)], dim=1)}
     th.testing.assert_close(ext(longer), out)
     # a raw heading index gives the same features as SB3's one-hot
-    raw = {**pre, "direction": pre["direction"].argmax(dim=1)}
-    th.testing.assert_close(ext(raw), out)
+    for direction in (pre["direction"].argmax(dim=1), pre["direction"].argmax(dim=1, keepdim=True), pre["direction"][:, None]):
+        th.testing.assert_close(ext({**pre, "direction": direction}), out)  # (B,), (B, 1), and SB3-buffer (B, 1, 4)
     # the mission matters (different missions, different features)
     other = {**pre, "mission": pre["mission"].roll(1, dims=0)}
     assert not th.allclose(ext(other), out)

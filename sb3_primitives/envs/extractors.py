@@ -136,7 +136,9 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
         parts = [image, mission]
         if self.has_direction:
             direction = observations["direction"]
-            if direction.dim() == 1 or direction.shape[-1] != 4:  # raw heading index
+            if direction.dim() >= 2 and direction.shape[-1] == 4:  # SB3's one-hot: (B, 4), or (B, 1, 4) from its buffer
+                direction = direction.reshape(direction.shape[0], 4).float()
+            else:  # raw heading index, (B,) or (B, 1)
                 direction = (direction.reshape(-1, 1).long() == self.directions).float()
-            parts.insert(1, direction.float())
+            parts.insert(1, direction)
         return th.cat(parts, dim=1)
