@@ -154,8 +154,9 @@ def test_logs_primitive_statistics():
     usage = [values[f"primitives/usage_{k}"] for k in range(3)]
     alpha = [values[f"primitives/alpha_{k}"] for k in range(3)]
     assert abs(sum(usage) - 1) < 1e-6 and abs(sum(alpha) - 1) < 1e-5
-    for key in ("primitives/alpha_entropy", "primitives/info_cost_0", "train/l_reg", "train/info_ind_loss",
-                "train/reward_share_loss", "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss"):  # fmt: skip
+    keys = ["primitives/alpha_entropy", "primitives/info_cost_0", "train/l_reg", "train/info_ind_loss"]
+    keys += ["train/reward_share_loss", "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss"]
+    for key in keys:
         assert key in values and np.isfinite(values[key]), key
     assert 0 <= values["primitives/alpha_entropy"] <= np.log(3) + 1e-6
 

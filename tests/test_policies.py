@@ -270,7 +270,6 @@ def test_observation_spaces(make_env, policy: str, algo):
     kwargs = dict(n_steps=16, batch_size=16) if algo is PPO else dict(n_steps=4)
     model = algo(policy, make_env(), policy_kwargs=dict(n_primitives=2, latent_dim=4), **kwargs)
     model.learn(32)
-    obs, _ = model.get_env().envs[0].reset(seed=0), None
     action, _ = model.predict(model.get_env().reset(), deterministic=True)
     assert model.get_env().action_space.contains(action[0])
 
