@@ -44,7 +44,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
-from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 USAGE_FILE = "primitive_usage.jsonl"
@@ -128,6 +128,12 @@ def load_usage(path: str) -> list[dict[str, Any]]:
         raise FileNotFoundError(f"path: no usage file at {path!r} (written by PrimitiveUsageCallback)")
     with open(path, encoding="utf-8") as file:
         return [json.loads(line) for line in file if line.strip()]
+
+
+def _logger_writes_files(logger: Logger) -> bool:
+    """Whether SB3's logger writes into its folder (SB3 gives every logger a folder, a fresh temporary one by default)."""
+    formats = getattr(logger, "output_formats", [])
+    return any(not isinstance(f, HumanOutputFormat) or getattr(f, "own_file", False) for f in formats)
 
 
 def _is_primitives_model(model: BaseAlgorithm) -> bool:
@@ -380,8 +386,9 @@ class PrimitiveUsageCallback(BaseCallback):
     ``EvalCallback``'s env (``n_eval_episodes`` episodes, its ``deterministic`` flag), records the statistics with
     ``phase="eval"`` under the logger prefix ``eval_usage/`` and saves the per-step data to ``usage_eval.npz``.
 
-    :param log_dir: Folder of ``primitive_usage.jsonl`` (and ``usage_eval.npz``); None: the logger's folder, if any
-        (no file when neither is set)
+    :param log_dir: Folder of ``primitive_usage.jsonl`` (and ``usage_eval.npz``); None: the logger's folder when the
+        logger writes files there (``tensorboard_log``, ``configure(folder, ["csv", ...])``), else no file (the
+        records stay in ``self.records``)
     :param task: Task label of the coming steps (settable between ``learn()`` calls), one label per env of the
         VecEnv for multi-task training, or None
     :param verbose: Verbosity level (1: print where the file goes)
@@ -415,7 +422,7 @@ class PrimitiveUsageCallback(BaseCallback):
     def usage_path(self) -> str | None:
         """Where the records go (None: no file)."""
         folder = self.log_dir
-        if folder is None and self.model is not None:
+        if folder is None and self.model is not None and _logger_writes_files(self.model.logger):
             folder = self.model.logger.get_dir()
         return None if folder is None else os.path.join(folder, USAGE_FILE)
 

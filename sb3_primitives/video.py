@@ -59,6 +59,7 @@ def annotate_frame(
     chosen: int,
     step: int | None = None,
     min_height: int = 256,
+    max_height: int | None = None,
 ) -> np.ndarray:
     """
     Scale a frame up and draw the acting primitive and alpha under it.
@@ -67,7 +68,8 @@ def annotate_frame(
     :param alpha: Selection weights ``(K,)``
     :param chosen: The acting primitive
     :param step: Step number to print (also keeps consecutive GIF frames distinct), or None
-    :param min_height: Scale the frame by an integer factor to at least this height
+    :param min_height: Scale the frame up by an integer factor to at least this height
+    :param max_height: Scale a taller frame down to this height (area averaging), or None
     :return: The annotated frame, ``(H', W', 3)`` uint8 with both sides multiples of 16 (what video codecs want)
     """
     frame = np.asarray(frame)
@@ -79,8 +81,15 @@ def annotate_frame(
         raise ValueError(f"chosen must be in [0, {k}), got {chosen}")
     if frame.dtype != np.uint8:
         frame = np.clip(frame, 0, 255).astype(np.uint8)
-    scale = max(1, int(np.ceil(min_height / frame.shape[0])))
-    image = Image.fromarray(frame).resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.Resampling.NEAREST)
+    if max_height is not None and max_height < min_height:
+        raise ValueError(f"max_height must be None or >= min_height={min_height}, got {max_height}")
+    image = Image.fromarray(frame)
+    if max_height is not None and frame.shape[0] > max_height:
+        width = max(1, round(frame.shape[1] * max_height / frame.shape[0]))
+        image = image.resize((width, max_height), Image.Resampling.BOX)
+    else:
+        scale = max(1, int(np.ceil(min_height / frame.shape[0])))
+        image = image.resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.Resampling.NEAREST)
     width = max(image.width, 40 * k + 16)
     width, height = 16 * int(np.ceil(width / 16)), 16 * int(np.ceil((image.height + _PANEL_HEIGHT) / 16))
     canvas = Image.new("RGB", (width, height), (255, 255, 255))
@@ -115,6 +124,7 @@ def record_rollout(
     deterministic: bool = True,
     fps: int = 8,
     min_height: int = 256,
+    max_height: int | None = None,
     seed: int | None = None,
 ) -> RolloutRecording:
     """
@@ -128,6 +138,7 @@ def record_rollout(
     :param deterministic: Noise-free encoder, the most informed primitive acts with its mode (``model.predict``)
     :param fps: Frames per second
     :param min_height: Frames are scaled up to at least this height
+    :param max_height: Taller frames are scaled down to this height (e.g. MuJoCo's 480 px), or None
     :param seed: Seed of the first reset
     :return: The recording's per-step data
     """
@@ -159,7 +170,7 @@ def record_rollout(
             action = dist.get_actions(deterministic=deterministic)
         chosen = int(dist.chosen[0])
         alpha = outputs.log_alpha[0].exp().cpu().numpy()
-        frames.append(annotate_frame(frame, alpha, chosen, step=len(frames), min_height=min_height))
+        frames.append(annotate_frame(frame, alpha, chosen, step=len(frames), min_height=min_height, max_height=max_height))
         chosen_list.append(chosen)
         alphas_list.append(alpha)
         episodes.append(episode)

@@ -1,0 +1,229 @@
+"""PrimitiveUsageCallback and evaluate_usage: what is written equals what the rollout buffer / the policy hold."""
+
+import csv
+import os
+
+import numpy as np
+import pytest
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+
+import sb3_primitives
+from sb3_primitives.callbacks import (
+    EVAL_FILE,
+    USAGE_FILE,
+    PrimitiveUsageCallback,
+    UsageEvaluation,
+    evaluate_usage,
+    load_usage,
+    usage_statistics,
+)
+
+ENV_ID = "Primitives-FourRooms-v1"
+K = 3
+N_ENVS, N_STEPS = 2, 32
+
+
+class CaptureBuffer(BaseCallback):
+    """Copies the buffer's per-primitive fields at every rollout end (before train() flattens them)."""
+
+    def __init__(self):
+        super().__init__()
+        self.rollouts = []
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        buffer = self.model.rollout_buffer
+        self.rollouts.append(
+            dict(
+                alphas=buffer.alphas.copy(),
+                chosen=buffer.chosen.copy(),
+                info_costs=buffer.info_costs.copy(),
+                timesteps=self.num_timesteps,
+            )
+        )
+
+
+def expected_stats(alphas, chosen, costs):
+    """Independent computation: alphas / costs (T, E, K), chosen (T, E)."""
+    usage = np.array([(chosen == k).mean() for k in range(alphas.shape[-1])])
+    entropy = -(alphas * np.log(alphas)).sum(-1).mean()
+    return usage, alphas.mean((0, 1)), costs.mean((0, 1)), entropy
+
+
+def make_model(seed=0):
+    env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=seed, env_kwargs=dict(max_steps=40))
+    return sb3_primitives.PPO(
+        "MlpPolicy",
+        env,
+        n_steps=N_STEPS,
+        batch_size=64,
+        n_epochs=2,
+        learning_rate=3e-3,
+        policy_kwargs=dict(n_primitives=K, latent_dim=4, net_arch=[16]),
+        seed=seed,
+    )
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    th.set_num_threads(1)
+    log_dir = str(tmp_path_factory.mktemp("usage"))
+    model = make_model()
+    model.set_logger(configure(log_dir, ["csv"]))
+    usage = PrimitiveUsageCallback(log_dir=log_dir, task="v1")
+    capture = CaptureBuffer()
+    model.learn(3 * N_ENVS * N_STEPS, callback=[usage, capture])
+    return model, log_dir, usage, capture
+
+
+def test_records_equal_rollout_buffer(trained):
+    _, log_dir, usage, capture = trained
+    records = load_usage(log_dir)
+    assert len(records) == len(capture.rollouts) == 3
+    assert records == usage.records
+    for record, rollout in zip(records, capture.rollouts, strict=True):
+        usage_k, alpha_k, cost_k, entropy = expected_stats(rollout["alphas"], rollout["chosen"], rollout["info_costs"])
+        assert record["phase"] == "train" and record["task"] == "v1"
+        assert record["timesteps"] == rollout["timesteps"]
+        assert record["n_steps"] == N_ENVS * N_STEPS and record["n_primitives"] == K
+        np.testing.assert_allclose(record["usage"], usage_k, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(record["alpha"], alpha_k, rtol=1e-6)
+        np.testing.assert_allclose(record["info_cost"], cost_k, rtol=1e-6)
+        assert record["alpha_entropy"] == pytest.approx(entropy, rel=1e-6)
+    # training moved the information costs: the rollouts differ
+    assert records[0]["info_cost"] != records[-1]["info_cost"]
+
+
+def test_logger_keys_equal_algorithm_keys(trained):
+    _, log_dir, _, capture = trained
+    with open(os.path.join(log_dir, "progress.csv"), newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert len(rows) == len(capture.rollouts)
+    for i, (row, rollout) in enumerate(zip(rows, capture.rollouts, strict=True)):
+        usage_k, _, cost_k, entropy = expected_stats(rollout["alphas"], rollout["chosen"], rollout["info_costs"])
+        assert int(row["time/total_timesteps"]) == rollout["timesteps"]
+        for k in range(K):
+            # ours and per task: dumped with the rollout's own row
+            assert float(row[f"usage/usage_{k}"]) == pytest.approx(usage_k[k])
+            assert float(row[f"usage/v1/usage_{k}"]) == pytest.approx(usage_k[k])
+            assert float(row[f"usage/info_cost_{k}"]) == pytest.approx(cost_k[k], rel=1e-5)
+            # the algorithm's own key is recorded in train(), after SB3 dumped the row: it lands one row later
+            if i + 1 < len(rows):
+                assert float(rows[i + 1][f"primitives/usage_{k}"]) == pytest.approx(usage_k[k])
+        assert float(row["usage/alpha_entropy"]) == pytest.approx(entropy, rel=1e-6)
+    assert rows[0]["primitives/usage_0"] == ""
+
+
+def test_task_per_env_and_switching_task(trained, tmp_path):
+    model, *_ = trained
+    usage = PrimitiveUsageCallback(log_dir=str(tmp_path), task=["a", "b"])
+    capture = CaptureBuffer()
+    model.learn(N_ENVS * N_STEPS, callback=[usage, capture], reset_num_timesteps=False)
+    usage.task = "c"  # continual: relabel between learn() calls
+    model.learn(N_ENVS * N_STEPS, callback=[usage, capture], reset_num_timesteps=False)
+    records = load_usage(str(tmp_path))
+    assert [r["task"] for r in records] == ["a", "b", None, "c"]
+    first = capture.rollouts[0]
+    for env_index, record in enumerate(records[:2]):
+        usage_k, alpha_k, _, _ = expected_stats(
+            first["alphas"][:, [env_index]], first["chosen"][:, [env_index]], first["info_costs"][:, [env_index]]
+        )
+        assert record["n_steps"] == N_STEPS
+        np.testing.assert_allclose(record["usage"], usage_k)
+        np.testing.assert_allclose(record["alpha"], alpha_k, rtol=1e-6)
+    np.testing.assert_allclose(records[2]["usage"], expected_stats(first["alphas"], first["chosen"], first["info_costs"])[0])
+    assert records[3]["timesteps"] == capture.rollouts[1]["timesteps"]
+    with pytest.raises(ValueError, match="task: 3 labels given for 2 envs"):
+        usage.task = ["a", "b", "c"]
+        model.learn(N_ENVS * N_STEPS, callback=usage, reset_num_timesteps=False)
+
+
+def test_flat_model_is_a_no_op(tmp_path):
+    model = sb3.PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0)
+    usage = PrimitiveUsageCallback(log_dir=str(tmp_path), task="x")
+    model.learn(64, callback=usage)
+    assert usage.records == []
+    assert not os.path.exists(os.path.join(tmp_path, USAGE_FILE))
+
+
+def test_no_log_dir_uses_logger_folder_or_nothing(tmp_path):
+    model = make_model(seed=1)
+    usage = PrimitiveUsageCallback()
+    model.learn(N_ENVS * N_STEPS, callback=usage)  # logger without a folder: records kept in memory only
+    assert len(usage.records) == 1 and usage.usage_path is None
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(N_ENVS * N_STEPS, callback=usage, reset_num_timesteps=False)
+    assert len(load_usage(str(tmp_path))) == 1
+
+
+def test_evaluate_usage(trained, tmp_path):
+    model, *_ = trained
+    env = make_vec_env(ENV_ID, n_envs=2, seed=3, env_kwargs=dict(max_steps=40))
+    result = evaluate_usage(model, env, n_episodes=3)
+    n = len(result.chosen)
+    assert len(result.episode_lengths) == 3 and n == result.episode_lengths.sum()
+    assert np.bincount(result.episode).tolist() == result.episode_lengths.tolist()
+    assert result.observations.shape == (n, 104) and result.alphas.shape == (n, K) and result.positions.shape == (n, 2)
+    # deterministic: the most informed primitive acts, and the actions are model.predict's
+    np.testing.assert_array_equal(result.chosen, result.alphas.argmax(1))
+    actions, _ = model.predict(result.observations, deterministic=True)
+    np.testing.assert_array_equal(result.actions, actions)
+    # positions are the one-hot cell of the observation; goals are goal cells; walls are the map's
+    cells = env.get_attr("cells")[0]
+    np.testing.assert_array_equal(result.positions, np.array(cells)[result.observations.argmax(1)])
+    goals = {tuple(g) for g in env.get_attr("goals")[0]}
+    assert {tuple(int(v) for v in g) for g in result.goals} <= goals
+    assert result.walls.shape == (13, 13) and result.walls.sum() == 13 * 13 - 104
+    assert not result.walls[tuple(np.array(cells).T)].any()
+    assert np.isin(result.successes, [0.0, 1.0]).all()
+    # statistics and the file round trip
+    stats = result.statistics()
+    np.testing.assert_allclose(stats["usage"], np.bincount(result.chosen, minlength=K) / n)
+    result.save(str(tmp_path / EVAL_FILE))
+    loaded = UsageEvaluation.load(str(tmp_path))
+    np.testing.assert_array_equal(loaded.chosen, result.chosen)
+    np.testing.assert_array_equal(loaded.positions, result.positions)
+
+
+def test_evaluate_usage_stochastic_and_gym_env(trained):
+    model, *_ = trained
+    import gymnasium as gym
+
+    result = evaluate_usage(model, gym.make(ENV_ID, max_steps=30), n_episodes=2, deterministic=False)
+    assert len(result.episode_lengths) == 2
+    assert result.chosen.min() >= 0 and result.chosen.max() < K
+
+
+def test_callback_after_eval(trained, tmp_path):
+    model, *_ = trained
+    usage = PrimitiveUsageCallback(log_dir=str(tmp_path), task="v1")
+    eval_env = make_vec_env(ENV_ID, n_envs=1, seed=5, env_kwargs=dict(max_steps=30))
+    evaluation = EvalCallback(eval_env, n_eval_episodes=2, eval_freq=N_STEPS, callback_after_eval=usage, verbose=0)
+    model.learn(2 * N_ENVS * N_STEPS, callback=evaluation, reset_num_timesteps=False)
+    records = load_usage(str(tmp_path))
+    assert len(records) == 2 and all(r["phase"] == "eval" and r["task"] == "v1" for r in records)
+    assert all(r["n_steps"] == 60 for r in records)  # 2 episodes of 30 steps (a random walk rarely finds the goal)
+    saved = UsageEvaluation.load(str(tmp_path / EVAL_FILE))
+    assert saved.statistics() == {k: v for k, v in records[-1].items() if k not in ("phase", "timesteps", "task")}
+
+
+def test_bad_input(trained):
+    model, *_ = trained
+    with pytest.raises(ValueError, match="same steps"):
+        usage_statistics(np.ones((4, 2)) / 2, np.zeros(3, dtype=int), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="chosen must hold integers"):
+        usage_statistics(np.ones((4, 2)) / 2, np.full(4, 2), np.zeros((4, 2)))
+    with pytest.raises(TypeError, match="task must be"):
+        PrimitiveUsageCallback(task=5)
+    with pytest.raises(ValueError, match="n_episodes must be"):
+        evaluate_usage(model, make_vec_env(ENV_ID, n_envs=1), n_episodes=0)
+    with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
+        evaluate_usage(sb3.PPO("MlpPolicy", "CartPole-v1"), make_vec_env("CartPole-v1"), n_episodes=1)
+    with pytest.raises(FileNotFoundError, match="no usage file"):
+        load_usage("/nonexistent/folder")
