@@ -26,7 +26,7 @@ from gymnasium import spaces
 from sb3_primitives.envs._checks import check_positive_int, is_number
 
 # action -> (dx, dy) in units of step_size; MLSH order: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
-_MOVES = np.array([(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.float64)
+_MOVES = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -75,20 +75,37 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
 
         self.observation_space = spaces.Box(0.0, 1.0, shape=(2 + 2 * self.num_points,), dtype=np.float32)
         self.action_space = spaces.Discrete(5)
-        self.pos = self.start.copy()
+        self._x, self._y = float(self.start[0]), float(self.start[1])
         self.points = np.zeros((self.num_points, 2))
+        self._obs_template = np.zeros(2 + 2 * self.num_points, dtype=np.float32)
+        self._goal = (0.0, 0.0)
         self.correct = 0
         self.step_count = 0
         self.reached = False
 
+    @property
+    def pos(self) -> np.ndarray:
+        """The agent's position (world units)."""
+        return np.array([self._x, self._y])
+
+    @pos.setter
+    def pos(self, value: np.ndarray) -> None:
+        self._x, self._y = float(value[0]), float(value[1])
+
     def _obs(self) -> np.ndarray:
-        return (np.concatenate((self.pos, self.points.ravel())) / self.world_size).astype(np.float32)
+        # plain floats in step() (this env must not be the bottleneck: >= 20k steps/s)
+        obs = self._obs_template.copy()
+        obs[0] = self._x / self.world_size
+        obs[1] = self._y / self.world_size
+        return obs
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        self.pos = self.start.copy()
+        self.pos = self.start
         self.points = self.np_random.uniform(self.point_low, self.high, size=(self.num_points, 2))
         self.correct = int(self.np_random.integers(self.num_points))
+        self._goal = (float(self.points[self.correct, 0]), float(self.points[self.correct, 1]))
+        self._obs_template = np.concatenate(([0.0, 0.0], self.points.ravel() / self.world_size)).astype(np.float32)
         self.step_count = 0
         self.reached = False
         return self._obs(), {"correct_point": self.correct}
@@ -97,11 +114,13 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         action = int(action)
         if not 0 <= action < 5:
             raise ValueError(f"action must be in [0, 5), got {action}")
-        self.pos = np.clip(self.pos + self.step_size * _MOVES[action], self.low, self.high)
+        dx, dy = _MOVES[action]
+        self._x = min(max(self._x + self.step_size * dx, self.low), self.high)
+        self._y = min(max(self._y + self.step_size * dy, self.low), self.high)
         self.step_count += 1
-        diff = self.pos - self.points[self.correct]
-        close = diff[0] * diff[0] + diff[1] * diff[1] < self.goal_radius * self.goal_radius
-        self.reached = self.reached or bool(close)
+        ex, ey = self._x - self._goal[0], self._y - self._goal[1]
+        close = ex * ex + ey * ey < self.goal_radius * self.goal_radius
+        self.reached = self.reached or close
         truncated = self.step_count >= self.max_steps
         info: dict[str, Any] = {}
         if truncated:
