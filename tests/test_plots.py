@@ -1,0 +1,184 @@
+"""Every plot writes a non-empty PNG of the expected size from the logs of a real short run; the numbers behind them."""
+
+import argparse
+import os
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+
+import sb3_primitives
+from sb3_primitives.callbacks import PrimitiveUsageCallback, evaluate_usage, load_usage
+from sb3_primitives.plots import (
+    embed_2d,
+    learning_curves,
+    load_curve,
+    plot_embedding,
+    plot_learning_curves,
+    plot_spatial_usage,
+    plot_usage_over_training,
+    plot_usage_per_task,
+    primitive_colors,
+    register_cli,
+    spatial_usage,
+    usage_per_task,
+)
+
+K = 3
+RUN_KWARGS = dict(n_steps=32, batch_size=64, n_epochs=1, learning_rate=3e-3)
+POLICY_KWARGS = dict(n_primitives=K, latent_dim=4, net_arch=[16])
+ENV_KWARGS = dict(max_steps=20)  # short episodes: many monitor rows in a few hundred steps
+
+
+def png_shape(path):
+    assert os.path.getsize(path) > 0
+    return iio.imread(path).shape
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    """A continual run (v0 then v1), its evaluation, and ROOT/<method>/<seed>/ runs of two methods, two seeds."""
+    th.set_num_threads(1)
+    root = tmp_path_factory.mktemp("plots")
+    log_dir = str(root / "continual")
+    usage = PrimitiveUsageCallback(log_dir=log_dir)
+    model = None
+    for version in ("v0", "v1"):
+        env = make_vec_env(f"Primitives-FourRooms-{version}", n_envs=2, seed=0, env_kwargs=ENV_KWARGS)
+        if model is None:
+            model = sb3_primitives.PPO("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, **RUN_KWARGS)
+        else:
+            model.set_env(env)
+        usage.task = version
+        model.learn(3 * 64, callback=usage, reset_num_timesteps=False)
+    evaluation = evaluate_usage(model, make_vec_env("Primitives-FourRooms-v1", n_envs=2, seed=1, env_kwargs=ENV_KWARGS), 6)
+    evaluation.save(os.path.join(log_dir, "usage_eval.npz"))
+
+    runs = root / "runs"
+    for method in ("primitives", "ppo"):
+        for seed in (0, 1):
+            run_dir = str(runs / method / str(seed))
+            env = make_vec_env(
+                "Primitives-FourRooms-v0",
+                n_envs=2,
+                seed=seed,
+                env_kwargs=ENV_KWARGS,
+                monitor_dir=run_dir,
+                monitor_kwargs=dict(info_keywords=("is_success",)),
+            )
+            if method == "primitives":
+                run = sb3_primitives.PPO("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=seed, **RUN_KWARGS)
+            else:
+                run = sb3.PPO("MlpPolicy", env, policy_kwargs=dict(net_arch=[16]), seed=seed, **RUN_KWARGS)
+            run.set_logger(configure(run_dir, ["csv"]))
+            eval_env = make_vec_env("Primitives-FourRooms-v0", n_envs=1, seed=seed + 10, env_kwargs=ENV_KWARGS)
+            callback = EvalCallback(eval_env, n_eval_episodes=2, eval_freq=64, log_path=run_dir, verbose=0)
+            run.learn(6 * 64, callback=callback)
+    return dict(log_dir=log_dir, evaluation=evaluation, runs=str(runs), model=model)
+
+
+def test_usage_over_training(logs, tmp_path):
+    path = plot_usage_over_training(logs["log_dir"], str(tmp_path / "a.png"), figsize=(6, 3.5), dpi=100)
+    assert png_shape(path) == (350, 600, 4)
+    path = plot_usage_over_training(
+        logs["log_dir"], str(tmp_path / "b.png"), key="info_cost", task="v1", figsize=(4, 3), dpi=50
+    )
+    assert png_shape(path) == (150, 200, 4)
+    with pytest.raises(ValueError, match=r"no record with phase='eval'"):
+        plot_usage_over_training(logs["log_dir"], str(tmp_path / "c.png"), phase="eval")
+    with pytest.raises(ValueError, match="key must be one of"):
+        plot_usage_over_training(logs["log_dir"], str(tmp_path / "c.png"), key="usages")
+
+
+def test_usage_per_task(logs, tmp_path):
+    records = load_usage(logs["log_dir"])
+    per_task = usage_per_task(records)
+    assert list(per_task) == ["v0", "v1"]
+    v1 = [r for r in records if r["task"] == "v1"]
+    expected = np.average([r["usage"] for r in v1], axis=0, weights=[r["n_steps"] for r in v1])
+    np.testing.assert_allclose(per_task["v1"], expected)
+    np.testing.assert_allclose(usage_per_task(records, last=1)["v0"], [r for r in records if r["task"] == "v0"][-1]["usage"])
+    assert all(v.sum() == pytest.approx(1.0) for v in per_task.values())
+    path = plot_usage_per_task(records, str(tmp_path / "bars.png"), figsize=(5, 3), dpi=80)
+    assert png_shape(path) == (240, 400, 4)
+
+
+def test_spatial_usage(logs, tmp_path):
+    evaluation = logs["evaluation"]
+    counts, walls = spatial_usage(evaluation)
+    assert counts.shape == (13, 13, K) and counts.sum() == len(evaluation.chosen)
+    assert not (counts.sum(-1) > 0)[walls].any()  # nobody acts inside a wall
+    row, col = evaluation.positions[0]
+    assert counts[row, col, evaluation.chosen[0]] >= 1
+    path = plot_spatial_usage(os.path.join(logs["log_dir"], "usage_eval.npz"), str(tmp_path / "map.png"), figsize=(4, 4))
+    assert png_shape(path) == (400, 400, 4)
+
+
+def test_embedding(logs, tmp_path):
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(50, 2)) @ np.array([[3.0, 1.0], [0.0, 0.5]])
+    coords = embed_2d(points)  # PCA of 2-D data is a rotation: distances are kept
+    np.testing.assert_allclose(np.linalg.norm(coords[0] - coords[1]), np.linalg.norm(points[0] - points[1]))
+    assert coords[:, 0].var() >= coords[:, 1].var()
+    line = np.outer(np.arange(10.0), [1.0, 2.0, 3.0])
+    np.testing.assert_allclose(embed_2d(line)[:, 1], 0, atol=1e-9)
+    try:
+        import sklearn  # noqa: F401
+    except ImportError:
+        with pytest.raises(ImportError, match="scikit-learn"):
+            embed_2d(points, method="tsne")
+    path = plot_embedding(logs["evaluation"], str(tmp_path / "emb.png"), figsize=(9, 3), dpi=60)
+    assert png_shape(path) == (180, 540, 4)
+    path = plot_embedding(logs["evaluation"], str(tmp_path / "emb1.png"), kinds=["actions"], dpi=50)
+    assert png_shape(path) == (160, 230, 4)  # default figsize (3.2 * 1 + 1.4, 3.2)
+    with pytest.raises(ValueError, match="kinds must be"):
+        plot_embedding(logs["evaluation"], str(tmp_path / "x.png"), kinds=["rewards"])
+
+
+def test_learning_curves(logs, tmp_path):
+    run_dir = os.path.join(logs["runs"], "primitives", "0")
+    x_eval, y_eval = load_curve(run_dir, source="evaluations")
+    np.testing.assert_array_equal(x_eval, np.load(os.path.join(run_dir, "evaluations.npz"))["timesteps"])
+    assert ((y_eval >= 0) & (y_eval <= 1)).all()
+    x_prog, y_prog = load_curve(run_dir, metric="reward", source="progress")  # eval/mean_reward, from the eval rows
+    np.testing.assert_array_equal(x_prog, x_eval)
+    np.testing.assert_allclose(y_prog, load_curve(run_dir, metric="reward", source="evaluations")[1])
+    x_mon, y_mon = load_curve(run_dir, source="monitor", window=5)
+    assert x_mon[-1] <= 6 * 64 and np.isin(y_mon * 5, np.arange(6)).all()  # moving average of 0/1 over 5 episodes
+    curves = learning_curves(logs["runs"], source="monitor", window=5, n_points=30)
+    assert set(curves) == {"primitives", "ppo"}
+    for c in curves.values():
+        assert int(c["n_seeds"]) == 2 and c["frames"].shape == (30,)
+        assert (c["low"] <= c["mean"] + 1e-12).all() and (c["mean"] <= c["high"] + 1e-12).all()
+    path = plot_learning_curves(logs["runs"], str(tmp_path / "curves.png"), figsize=(5, 3), dpi=100)
+    assert png_shape(path) == (300, 500, 4)
+    with pytest.raises(FileNotFoundError, match="no method folder"):
+        learning_curves(str(tmp_path))
+
+
+def test_cli_plots_every_figure(logs, tmp_path):
+    parser = argparse.ArgumentParser(prog="sb3-primitives")
+    register_cli(parser.add_subparsers(dest="command"))
+    out = tmp_path / "out"
+    args = parser.parse_args(["plot", logs["log_dir"], "--out", str(out), "--dpi", "50"])
+    assert args.func(args) == 0
+    assert sorted(os.listdir(out)) == ["embedding.png", "spatial_usage.png", "usage_over_training.png", "usage_per_task.png"]
+    args = parser.parse_args(["plot", logs["runs"], "--out", str(out), "--metric", "reward"])
+    assert args.func(args) == 0 and os.path.getsize(out / "learning_curves.png") > 0
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    args = parser.parse_args(["plot", str(empty)])
+    assert args.func(args) == 1
+    args = parser.parse_args(["plot", str(tmp_path / "missing")])
+    assert args.func(args) == 2
+
+
+def test_colors():
+    assert len(set(primitive_colors(10))) == 10 and len(primitive_colors(12)) == 12
+    with pytest.raises(ValueError, match="n_primitives"):
+        primitive_colors(0)
