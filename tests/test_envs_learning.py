@@ -51,7 +51,9 @@ def _evaluate(model: PPO, env_id: str, n_episodes: int, seed: int = 10_000) -> t
     return float(np.mean(successes)), float(np.mean(returns))
 
 
-@pytest.mark.parametrize(("env_id", "steps"), [("Primitives-Pickup-v0", 2048), ("Primitives-UnlockPickup-v0", 512)])
+@pytest.mark.parametrize(
+    ("env_id", "steps"), [("Primitives-Pickup-v0", 2048), ("Primitives-Unlock-v0", 512), ("Primitives-UnlockPickup-v0", 512)]
+)
 def test_ppo_minigrid_smoke(env_id, steps):
     venv = make_vec_env(env_id, n_envs=2, seed=0)
     model = PPO(
