@@ -69,7 +69,7 @@ def annotate_frame(
     :param chosen: The acting primitive
     :param step: Step number to print (also keeps consecutive GIF frames distinct), or None
     :param min_height: Scale the frame up by an integer factor to at least this height
-    :param max_height: Scale a taller frame down to this height (area averaging), or None
+    :param max_height: Scale a taller frame down to this height (area averaging), or None; caps ``min_height``
     :return: The annotated frame, ``(H', W', 3)`` uint8 with both sides multiples of 16 (what video codecs want)
     """
     frame = np.asarray(frame)
@@ -81,14 +81,18 @@ def annotate_frame(
         raise ValueError(f"chosen must be in [0, {k}), got {chosen}")
     if frame.dtype != np.uint8:
         frame = np.clip(frame, 0, 255).astype(np.uint8)
-    if max_height is not None and max_height < min_height:
-        raise ValueError(f"max_height must be None or >= min_height={min_height}, got {max_height}")
+    if max_height is not None and (
+        isinstance(max_height, bool) or not isinstance(max_height, (int, np.integer)) or max_height < 1
+    ):
+        raise ValueError(f"max_height must be None or an integer >= 1, got {max_height!r}")
     image = Image.fromarray(frame)
     if max_height is not None and frame.shape[0] > max_height:
         width = max(1, round(frame.shape[1] * max_height / frame.shape[0]))
         image = image.resize((width, max_height), Image.Resampling.BOX)
     else:
         scale = max(1, int(np.ceil(min_height / frame.shape[0])))
+        if max_height is not None:
+            scale = max(1, min(scale, max_height // frame.shape[0]))
         image = image.resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.Resampling.NEAREST)
     width = max(image.width, 40 * k + 16)
     width, height = 16 * int(np.ceil(width / 16)), 16 * int(np.ceil((image.height + _PANEL_HEIGHT) / 16))
