@@ -39,6 +39,7 @@ import csv
 import glob
 import json
 import os
+import sys
 from collections.abc import Sequence
 from typing import Any
 
@@ -514,7 +515,8 @@ def learning_curves(
     window: int = 20,
 ) -> dict[str, dict[str, np.ndarray]]:
     """
-    Mean and 95% band over seeds of every method under ``root`` (``ROOT/<method>/<seed>/``).
+    Mean and 95% band over seeds of every method under ``root`` (``ROOT/<method>/<seed>/``); a single run's folder
+    (one that holds a curve source itself) gives one method of one seed.
 
     :param root: The root folder
     :param metric: ``"success"`` or ``"reward"``
@@ -528,20 +530,27 @@ def learning_curves(
         raise FileNotFoundError(f"root: {root!r} is not a folder")
     if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
-    names = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))) if methods is None else list(methods)
+    groups: dict[str, list[str]] = {}
+    if methods is None and not _is_runs_root(root) and _has_curve(root):
+        groups[os.path.basename(os.path.normpath(root))] = [root]  # a single run: one method, one seed
+    else:
+        names = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))) if methods is None else methods
+        for method in names:
+            folder = os.path.join(root, method)
+            if not os.path.isdir(folder):
+                raise FileNotFoundError(f"methods: {method!r} is not a folder of {root!r}")
+            groups[method] = [
+                os.path.join(folder, d) for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))
+            ]
     out = {}
-    for method in names:
-        folder = os.path.join(root, method)
-        if not os.path.isdir(folder):
-            raise FileNotFoundError(f"methods: {method!r} is not a folder of {root!r}")
+    for method, run_dirs in groups.items():
         curves = []
-        for seed in sorted(os.listdir(folder)):
-            if os.path.isdir(os.path.join(folder, seed)):
-                try:
-                    curves.append(load_curve(os.path.join(folder, seed), metric, source, window))
-                except (FileNotFoundError, ValueError):
-                    if methods is not None:
-                        raise
+        for run_dir in run_dirs:
+            try:
+                curves.append(load_curve(run_dir, metric, source, window))
+            except (FileNotFoundError, ValueError):
+                if methods is not None:
+                    raise
         curves = [(x, y) for x, y in curves if len(x) > 0]
         if not curves:
             continue
@@ -599,15 +608,21 @@ def plot_learning_curves(
 
 
 # --- everything a log folder has data for, and the command line ---------------------------------------------------
+CURVE_FILES = ("evaluations.npz", "progress.csv", "*monitor.csv")
+
+
+def _has_curve(folder: str) -> bool:
+    return any(_find(folder, pattern) for pattern in CURVE_FILES)
+
+
 def _is_runs_root(root: str) -> bool:
+    """Whether ``root`` is laid out as ``ROOT/<method>/<seed>/`` with a curve source in some seed folder."""
     for method in os.listdir(root):
         folder = os.path.join(root, method)
         if os.path.isdir(folder):
             for seed in os.listdir(folder):
                 sub = os.path.join(folder, seed)
-                if os.path.isdir(sub) and any(
-                    _find(sub, pattern) for pattern in ("evaluations.npz", "progress.csv", "*monitor.csv")
-                ):
+                if os.path.isdir(sub) and _has_curve(sub):
                     return True
     return False
 
@@ -621,7 +636,8 @@ def plot_log_dir(
 ) -> list[str]:
     """
     Write every figure ``log_dir`` has data for: usage over training and per task (``primitive_usage.jsonl``), the
-    spatial map and the embedding (``usage_eval.npz``), learning curves (``ROOT/<method>/<seed>/`` layout).
+    spatial map and the embedding (``usage_eval.npz``), learning curves (``ROOT/<method>/<seed>/`` layout, or the
+    folder's own ``evaluations.npz`` / ``progress.csv`` / ``monitor.csv``: a ``sb3-primitives train`` run folder).
 
     :param log_dir: The folder
     :param out_dir: Where the PNGs go (default: ``log_dir``)
@@ -654,8 +670,11 @@ def plot_log_dir(
         if evaluation.positions is not None:
             written.append(plot_spatial_usage(evaluation, os.path.join(out_dir, "spatial_usage.png"), dpi=dpi))
         written.append(plot_embedding(evaluation, os.path.join(out_dir, "embedding.png"), method=method, dpi=dpi))
-    if _is_runs_root(log_dir):
-        written.append(plot_learning_curves(log_dir, os.path.join(out_dir, "learning_curves.png"), metric=metric, dpi=dpi))
+    if _is_runs_root(log_dir) or _has_curve(log_dir):
+        try:
+            written.append(plot_learning_curves(log_dir, os.path.join(out_dir, "learning_curves.png"), metric=metric, dpi=dpi))
+        except (FileNotFoundError, ValueError) as error:  # e.g. no success information: the other figures stand
+            print(f"no learning curve: {error}", file=sys.stderr)
     return written
 
 

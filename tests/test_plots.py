@@ -157,6 +157,8 @@ def test_learning_curves(logs, tmp_path):
         assert (c["low"] <= c["mean"] + 1e-12).all() and (c["mean"] <= c["high"] + 1e-12).all()
     path = plot_learning_curves(logs["runs"], str(tmp_path / "curves.png"), figsize=(5, 3), dpi=100)
     assert png_shape(path) == (300, 500, 4)
+    single = learning_curves(run_dir, n_points=10)  # a run's own folder: one method of one seed
+    assert list(single) == ["0"] and int(single["0"]["n_seeds"]) == 1
     with pytest.raises(FileNotFoundError, match="no method folder"):
         learning_curves(str(tmp_path))
 
