@@ -42,6 +42,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from minigrid.core.constants import COLOR_NAMES, COLOR_TO_IDX, OBJECT_TO_IDX
+from minigrid.core.grid import Grid
 from minigrid.core.world_object import Ball, Box, Key
 from minigrid.envs.fetch import FetchEnv
 from minigrid.envs.unlock import UnlockEnv as _MiniGridUnlockEnv
@@ -148,9 +149,7 @@ class PickupEnv(_PaperRewardMixin, FetchEnv):
         self.observation_space["mission"].ordered_placeholders[2] = list(obj_types)
 
     def _gen_grid(self, width: int, height: int) -> None:
-        # FetchEnv._gen_grid raises on any type other than key/ball: swap the sampled type's class in.
-        from minigrid.core.grid import Grid
-
+        # FetchEnv._gen_grid raises on any type other than key/ball: same generation, with the class looked up.
         self.grid = Grid(width, height)
         self.grid.wall_rect(0, 0, width, height)
         objs = []
