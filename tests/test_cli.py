@@ -1,0 +1,224 @@
+"""The ``sb3-primitives`` command: train -> eval on a discrete and a continuous task, resume, and its error lines."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+import torch as th
+import yaml
+from stable_baselines3 import PPO as FlatPPO
+
+from sb3_primitives import PPO
+from sb3_primitives.cli import main
+
+th.set_num_threads(1)
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def run_cli(*args: str, module: str = "sb3_primitives", timeout: int = 240) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", module, *args], capture_output=True, text=True, env=ENV, timeout=timeout, check=False
+    )
+
+
+def saved_num_timesteps(path: Path) -> int:
+    with zipfile.ZipFile(path) as archive:
+        return json.loads(archive.read("data"))["num_timesteps"]
+
+
+def last_json(stdout: str) -> dict:
+    return json.loads(stdout.strip().splitlines()[-1])
+
+
+def test_train_eval_resume_discrete(tmp_path):
+    log_dir = tmp_path / "fr0"
+    train = run_cli(
+        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--seed", "1", "--timesteps", "512",
+        "--n-envs", "2", "--log-dir", str(log_dir), "--save-freq", "256", "--eval-freq", "256", "--eval-episodes", "1",
+        "--num-threads", "1", "n_steps=64", "batch_size=64", "n_epochs=2", "beta_ind=0.009",
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    assert "━" in train.stdout + train.stderr  # SB3's (rich) progress bar
+    assert "tensorboard" not in train.stderr or "not installed" in train.stderr  # the csv / stdout fallback is said
+    assert (log_dir / "model.zip").is_file()
+    assert saved_num_timesteps(log_dir / "model.zip") == 512
+    assert (log_dir / "checkpoints" / "primitives_ppo_256_steps.zip").is_file()
+    assert (log_dir / "eval" / "evaluations.npz").is_file()  # EvalCallback ran
+    assert (log_dir / "progress.csv").is_file()
+    # the config actually used, beside the model, readable as a --config
+    used = yaml.safe_load((log_dir / "config.yml").read_text())["Primitives-FourRooms-v0"]
+    assert used["beta_ind"] == 0.009 and used["n_steps"] == 64 and used["n_envs"] == 2 and used["n_timesteps"] == 512
+    assert "train/info_ind_loss" in (log_dir / "progress.csv").read_text().splitlines()[0]  # the logger's csv
+
+    evaluation = run_cli(
+        "eval", "--env", "Primitives-FourRooms-v0", "--model", str(log_dir / "model.zip"), "--episodes", "4",
+        "--n-envs", "2", "--json", "--num-threads", "1",
+    )  # fmt: skip
+    assert evaluation.returncode == 0, evaluation.stderr
+    assert "success rate:" in evaluation.stdout and "95% Wilson CI" in evaluation.stdout
+    result = last_json(evaluation.stdout)
+    assert result["algo"] == "primitives_ppo" and result["deterministic"] is True
+    assert result["n_episodes"] == 4 and result["n_success_reported"] == 4
+    assert 0.0 <= result["ci_low"] <= result["success_rate"] <= result["ci_high"] <= 1.0
+    assert 1 <= result["mean_length"] <= 300
+    assert len(result["usage"]) == 2 and sum(result["usage"]) == pytest.approx(1.0)
+
+    # resume from the checkpoint: the step counter continues (reset_num_timesteps=False)
+    resumed = run_cli(
+        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--timesteps", "256", "--n-envs", "2",
+        "--log-dir", str(tmp_path / "resumed"), "--resume", str(log_dir / "checkpoints" / "primitives_ppo_256_steps.zip"),
+        "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1", "n_steps=64", "batch_size=64",
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr
+    assert saved_num_timesteps(tmp_path / "resumed" / "model.zip") == 512
+    assert "resumed from" in (tmp_path / "resumed" / "config.yml").read_text()
+
+
+def test_train_eval_continuous(tmp_path):
+    log_dir = tmp_path / "pendulum"
+    train = run_cli(
+        "train", "--algo", "primitives_a2c", "--env", "Pendulum-v1", "--timesteps", "400", "--n-envs", "2",
+        "--log-dir", str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1",
+        "policy_kwargs=dict(n_primitives=3, net_arch=[16])", "learning_rate=lin_1e-3",
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    evaluation = run_cli(
+        "eval", "--env", "Pendulum-v1", "--model", str(log_dir / "model.zip"), "--algo", "primitives_a2c",
+        "--episodes", "2", "--n-envs", "2", "--stochastic", "--json", "--num-threads", "1",
+    )  # fmt: skip
+    assert evaluation.returncode == 0, evaluation.stderr
+    result = last_json(evaluation.stdout)
+    assert result["deterministic"] is False and result["n_episodes"] == 2
+    assert result["mean_length"] == 200  # Pendulum's time limit
+    assert result["success_rate"] is None  # Pendulum reports no is_success
+    assert "n/a" in evaluation.stdout
+    assert len(result["usage"]) == 3 and sum(result["usage"]) == pytest.approx(1.0)
+
+
+def test_flat_baseline_console_script(tmp_path):
+    script = shutil.which("sb3-primitives", path=os.path.dirname(sys.executable))
+    if script is None:
+        pytest.skip("the sb3-primitives console script is not installed (pip install -e .)")
+    common = dict(capture_output=True, text=True, env=ENV, timeout=240, check=False)
+    train = subprocess.run(
+        [script, "train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "256", "--n-envs", "2", "--log-dir",
+         str(tmp_path), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=64", "batch_size=64"],
+        **common,
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    evaluation = subprocess.run(
+        [script, "eval", "--env", "CartPole-v1", "--model", str(tmp_path / "model.zip"), "--episodes", "3", "--json"],
+        **common,
+    )
+    assert evaluation.returncode == 0, evaluation.stderr
+    result = last_json(evaluation.stdout)
+    assert result["algo"] == "ppo" and result["usage"] is None and result["n_episodes"] == 3
+    assert "primitive usage" not in evaluation.stdout
+
+
+# --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def saved_models(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("models")
+    PPO("MlpPolicy", "Primitives-FourRooms-v0", n_steps=8, batch_size=8, device="cpu").save(folder / "primitives.zip")
+    FlatPPO("MlpPolicy", "CartPole-v1", n_steps=8, batch_size=8, device="cpu").save(folder / "flat.zip")
+    (folder / "not_a_model.zip").write_text("hello")
+    return folder
+
+
+def check_error(capsys, argv: list[str], message: str) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "error:" in err and message in err, err
+    assert "Traceback" not in err
+
+
+def test_error_unknown_env_id(capsys):
+    check_error(capsys, ["train", "--algo", "ppo", "--env", "FourRooms-v9"], "unknown env id 'FourRooms-v9'")
+    check_error(capsys, ["eval", "--env", "Primitives-FourRoom-v0", "--model", "x.zip"], "did you mean")
+
+
+def test_error_missing_yaml_entry(capsys, tmp_path):
+    check_error(capsys, ["train", "--algo", "primitives_ppo", "--env", "Acrobot-v1"], "no entry for env 'Acrobot-v1'")
+    config = tmp_path / "mine.yml"
+    config.write_text("CartPole-v1:\n  n_timesteps: 100\n")
+    argv = ["train", "--algo", "a2c", "--env", "Pendulum-v1", "--config", str(config)]
+    check_error(capsys, argv, "it has: CartPole-v1")
+    check_error(capsys, [*argv[:-1], str(tmp_path / "missing.yml")], "not found")
+
+
+def test_error_model_of_another_algorithm(capsys, saved_models):
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "flat.zip"), "--algo", "primitives_ppo"]
+    check_error(capsys, argv, "is a ppo model, not --algo primitives_ppo")
+    argv = ["eval", "--env", "Primitives-FourRooms-v0", "--model", str(saved_models / "primitives.zip"), "--algo", "a2c"]
+    check_error(capsys, argv, "is a primitives_ppo model, not --algo a2c")
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "not_a_model.zip")]
+    check_error(capsys, argv, "is not a Stable-Baselines3 model zip")
+    argv = [
+        "train",
+        "--algo",
+        "primitives_a2c",
+        "--env",
+        "Primitives-FourRooms-v0",
+        "--resume",
+        str(saved_models / "primitives.zip"),
+    ]
+    check_error(capsys, argv, "is a primitives_ppo model, not --algo primitives_a2c")
+
+
+def test_error_observation_space_mismatch(capsys, saved_models):
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "primitives.zip"), "--episodes", "1"]
+    check_error(capsys, argv, "observation space mismatch")
+    argv = ["eval", "--env", "Primitives-MovingBandits-v0", "--model", str(saved_models / "flat.zip")]
+    check_error(capsys, argv, "observation space mismatch")
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("n_steps", "bad override 'n_steps': expected key=value"),
+        ("=3", "bad override '=3'"),
+        ("n_steps=many", "the value must be a Python literal"),
+        ("n_step=8", "unknown hyperparameter 'n_step' for ppo (did you mean 'n_steps'?)"),
+        ("learning_rate=fast", "bad learning_rate 'fast'"),
+        ("policy_kwargs=dict(net_arch=[64]", "cannot evaluate policy_kwargs"),
+        ("n_envs=0", "bad n_envs 0"),
+        ("normalize=True", "handled by the rl-zoo3 launcher only"),
+        ("n_steps=-4", "invalid hyperparameters for ppo on CartPole-v1"),
+    ],
+)
+def test_error_bad_override(capsys, tmp_path, override, message):
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--log-dir", str(tmp_path), "--timesteps", "8", override]
+    check_error(capsys, argv, message)
+
+
+def test_error_exit_code_in_a_process():
+    result = run_cli("train", "--algo", "primitives_ppo", "--env", "NoSuchEnv-v0")
+    assert result.returncode == 2
+    assert result.stderr.strip() == (
+        "sb3-primitives train: error: unknown env id 'NoSuchEnv-v0'"
+        + result.stderr.strip().split("unknown env id 'NoSuchEnv-v0'", 1)[1]
+    )
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_plot_subcommand_registered():
+    """``plot`` comes from sb3_primitives.plots.register_cli when that module exists."""
+    from sb3_primitives.cli import build_parser
+
+    parser = build_parser()
+    choices = next(action.choices for action in parser._subparsers._group_actions)  # type: ignore[union-attr]
+    assert {"train", "eval"} <= set(choices)
+    try:
+        import sb3_primitives.plots as plots
+    except ModuleNotFoundError:
+        assert "plot" not in choices
+    else:
+        if hasattr(plots, "register_cli"):
+            assert "plot" in choices
