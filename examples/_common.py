@@ -152,10 +152,11 @@ def fmt(result: SuccessResult) -> str:
     return text
 
 
-def mean_std(values: Sequence[float]) -> str:
+def mean_std(values: Sequence[float], digits: int = 3) -> str:
     """``0.420 ± 0.031 (3 seeds)``"""
     array = np.asarray(values, dtype=float)
-    return f"{np.nanmean(array):.3f} ± {np.nanstd(array):.3f} ({len(array)} seed{'s' if len(array) != 1 else ''})"
+    plural = "s" if len(array) != 1 else ""
+    return f"{np.nanmean(array):.{digits}f} ± {np.nanstd(array):.{digits}f} ({len(array)} seed{plural})"
 
 
 def write_json(path: str | os.PathLike | None, payload: dict[str, Any]) -> None:
