@@ -286,7 +286,7 @@ def spatial_usage(evaluation: UsageEvaluation | str) -> tuple[np.ndarray, np.nda
 def plot_spatial_usage(
     evaluation: UsageEvaluation | str,
     path: str,
-    figsize: tuple[float, float] = (4.5, 4.0),
+    figsize: tuple[float, float] | None = None,
     dpi: int = 100,
 ) -> str:
     """
@@ -295,7 +295,7 @@ def plot_spatial_usage(
 
     :param evaluation: A :class:`~sb3_primitives.callbacks.UsageEvaluation` with positions (MiniGrid, Four-rooms)
     :param path: PNG to write
-    :param figsize: Figure size (inches)
+    :param figsize: Figure size (inches); default: 3.5 inches high, as wide as the grid needs plus the legend
     :param dpi: Dots per inch
     :return: ``path``
     """
@@ -311,6 +311,8 @@ def plot_spatial_usage(
     visited = visits > 0
     image[visited] = 1.0 - strength[visited, None] * (1.0 - colors[majority[visited]])
     image[walls] = 0.25
+    if figsize is None:
+        figsize = (round(1.6 + 3.0 * visits.shape[1] / visits.shape[0], 1), 3.5)
     fig, ax = plt.subplots(figsize=figsize)
     ax.imshow(image, interpolation="nearest")
     ax.set_xticks([])
