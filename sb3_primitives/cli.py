@@ -461,7 +461,11 @@ def _common(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """:return: the ``sb3-primitives`` parser (sub-commands set ``func``)."""
-    parser = argparse.ArgumentParser(prog="sb3-primitives", description=__doc__.strip().splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="sb3-primitives",
+        description="Train and evaluate competitive information-constrained primitives (Goyal et al., ICLR 2020) "
+        "from rl-zoo3-style yaml files.",
+    )
     subparsers = parser.add_subparsers(dest="command", required=True)
 
     train = subparsers.add_parser("train", help="train from an rl-zoo3-style yaml entry")

@@ -79,12 +79,20 @@ def test_train_eval_resume_discrete(tmp_path):
     assert "resumed from" in (tmp_path / "resumed" / "config.yml").read_text()
 
 
+def console_script() -> list[str]:
+    """The installed ``sb3-primitives`` console script, or ``python -m sb3_primitives``."""
+    script = shutil.which("sb3-primitives", path=os.path.dirname(sys.executable))
+    return [script] if script is not None else [sys.executable, "-m", "sb3_primitives"]
+
+
 def test_train_eval_continuous(tmp_path):
     log_dir = tmp_path / "pendulum"
-    train = run_cli(
-        "train", "--algo", "primitives_a2c", "--env", "Pendulum-v1", "--timesteps", "400", "--n-envs", "2",
-        "--log-dir", str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1",
-        "policy_kwargs=dict(n_primitives=3, net_arch=[16])", "learning_rate=lin_1e-3",
+    common = dict(capture_output=True, text=True, env=ENV, timeout=240, check=False)
+    train = subprocess.run(
+        [*console_script(), "train", "--algo", "primitives_a2c", "--env", "Pendulum-v1", "--timesteps", "400",
+         "--n-envs", "2", "--log-dir", str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar",
+         "--num-threads", "1", "policy_kwargs=dict(n_primitives=3, net_arch=[16])", "learning_rate=lin_1e-3"],
+        **common,
     )  # fmt: skip
     assert train.returncode == 0, train.stderr
     evaluation = run_cli(
@@ -100,25 +108,18 @@ def test_train_eval_continuous(tmp_path):
     assert len(result["usage"]) == 3 and sum(result["usage"]) == pytest.approx(1.0)
 
 
-def test_flat_baseline_console_script(tmp_path):
-    script = shutil.which("sb3-primitives", path=os.path.dirname(sys.executable))
-    if script is None:
-        pytest.skip("the sb3-primitives console script is not installed (pip install -e .)")
-    common = dict(capture_output=True, text=True, env=ENV, timeout=240, check=False)
-    train = subprocess.run(
-        [script, "train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "256", "--n-envs", "2", "--log-dir",
-         str(tmp_path), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=64", "batch_size=64"],
-        **common,
-    )  # fmt: skip
-    assert train.returncode == 0, train.stderr
-    evaluation = subprocess.run(
-        [script, "eval", "--env", "CartPole-v1", "--model", str(tmp_path / "model.zip"), "--episodes", "3", "--json"],
-        **common,
-    )
-    assert evaluation.returncode == 0, evaluation.stderr
-    result = last_json(evaluation.stdout)
+def test_flat_baseline_through_the_same_path(tmp_path, capsys):
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "256", "--n-envs", "2", "--log-dir",
+            str(tmp_path), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=64",
+            "batch_size=64"]  # fmt: skip
+    assert main(argv) == 0
+    assert FlatPPO.load(tmp_path / "model.zip", device="cpu").num_timesteps == 256
+    capsys.readouterr()
+    assert main(["eval", "--env", "CartPole-v1", "--model", str(tmp_path / "model.zip"), "--episodes", "3", "--json"]) == 0
+    out = capsys.readouterr().out
+    result = last_json(out)
     assert result["algo"] == "ppo" and result["usage"] is None and result["n_episodes"] == 3
-    assert "primitive usage" not in evaluation.stdout
+    assert "primitive usage" not in out
 
 
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
