@@ -289,9 +289,12 @@ def env_settings_beside(model_path: str | os.PathLike, env_id: str) -> dict[str,
     folder = Path(model_path).resolve().parent
     for candidate in (folder / "config.yml", folder.parent / "config.yml"):
         if candidate.is_file():
-            with open(candidate) as file:
-                saved = yaml.safe_load(file) or {}
-            entry = saved.get(env_id)
+            try:
+                with open(candidate) as file:
+                    saved = yaml.safe_load(file)
+            except yaml.YAMLError:  # e.g. rl-zoo3's own config.yml (python tags): not ours
+                continue
+            entry = saved.get(env_id) if isinstance(saved, dict) else None
             if isinstance(entry, dict):
                 settings = {"env_kwargs": entry.get("env_kwargs") or {}, "wrapper_class": None}
                 if entry.get("env_wrapper") is not None:
