@@ -152,6 +152,9 @@ def plot_usage_over_training(
     :return: ``path``
     """
     _check_choice("key", key, USAGE_KEYS)
+    if isinstance(records, (str, os.PathLike)):
+        records = load_usage(os.fspath(records))
+    boundaries = task_boundaries(records)
     selected = _records(records, phase)
     if task is not None:
         selected = [r for r in selected if r.get("task") == task]
@@ -171,22 +174,43 @@ def plot_usage_over_training(
         ax.stackplot(steps, values.T, colors=colors, labels=labels, alpha=0.9)
         ax.set_ylim(0, 1)
         ax.set_ylabel("share of steps acted" if key == "usage" else r"mean $\alpha_k$")
-    tasks = [r.get("task") for r in selected]
-    starts = [i for i in range(len(tasks)) if i == 0 or tasks[i] != tasks[i - 1]]
-    if any(t is not None for t in tasks):
-        for n, i in enumerate(starts):
-            x = steps[i] if i == 0 else 0.5 * (steps[i - 1] + steps[i])
-            if n > 0:
-                ax.axvline(x, color="black", linestyle="--", linewidth=1.2)
-            ax.annotate(
-                str(tasks[i]), (x, 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points"
-            )
-    ax.set_xlim(steps[0], steps[-1] if len(steps) > 1 else steps[0] + 1)
+    x_min, x_max = steps[0], steps[-1] if len(steps) > 1 else steps[0] + 1
+    for n, (x, label) in enumerate(boundaries):
+        next_x = boundaries[n + 1][0] if n + 1 < len(boundaries) else np.inf
+        if next_x <= x_min or x >= x_max:
+            continue  # the segment is outside the plotted range
+        if n > 0 and x > x_min:
+            ax.axvline(x, color="black", linestyle="--", linewidth=1.2)
+        ax.annotate(
+            label, (max(x, x_min), 1.0), xycoords=("data", "axes fraction"), xytext=(3, -12), textcoords="offset points"
+        )
+    ax.set_xlim(x_min, x_max)
     ax.set_xlabel("frames")
     ax.set_title(f"primitive {key.replace('_', ' ')} over training ({phase})")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
+
+
+def task_boundaries(records: Records) -> list[tuple[float, str]]:
+    """
+    Where the task label of a continual run changes, from all its records (training and evaluation).
+
+    :param records: Usage records or the path of ``primitive_usage.jsonl``
+    :return: ``(frame, task)`` for each segment of one task, in order: the first starts at the first record, the
+        others halfway between the last record of the previous task and the first of the new one. Empty when no
+        record has a task label
+    """
+    if isinstance(records, (str, os.PathLike)):
+        records = load_usage(os.fspath(records))
+    timeline = [r for r in _timeline(list(records)) if r.get("task") is not None]
+    out: list[tuple[float, str]] = []
+    for previous, record in zip([None, *timeline[:-1]], timeline):
+        if previous is None:
+            out.append((float(record["timesteps"]), str(record["task"])))
+        elif record["task"] != previous["task"]:
+            out.append((0.5 * (previous["timesteps"] + record["timesteps"]), str(record["task"])))
+    return out
 
 
 def usage_per_task(
@@ -731,5 +755,6 @@ __all__ = [
     "read_progress",
     "register_cli",
     "spatial_usage",
+    "task_boundaries",
     "usage_per_task",
 ]

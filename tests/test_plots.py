@@ -26,6 +26,7 @@ from sb3_primitives.plots import (
     primitive_colors,
     register_cli,
     spatial_usage,
+    task_boundaries,
     usage_per_task,
 )
 
@@ -83,6 +84,8 @@ def logs(tmp_path_factory):
 
 
 def test_usage_over_training(logs, tmp_path):
+    # v0: rollouts ending at 64, 128, 192 frames; v1: 256, 320, 384
+    assert task_boundaries(logs["log_dir"]) == [(64.0, "v0"), (224.0, "v1")]
     path = plot_usage_over_training(logs["log_dir"], str(tmp_path / "a.png"), figsize=(6, 3.5), dpi=100)
     assert png_shape(path) == (350, 600, 4)
     path = plot_usage_over_training(
