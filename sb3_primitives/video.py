@@ -1,9 +1,10 @@
 """Rollout recorder: a GIF / MP4 of episodes with the acting primitive and the selection weights alpha on every frame.
 
 Each frame is the env's ``rgb_array`` render of the state in which the action was chosen (one frame per step),
-scaled up (nearest neighbour) to at least ``min_height`` pixels, with a panel underneath: the step, the acting
-primitive in its colour (the colours of :func:`sb3_primitives.plots.primitive_colors`) and one bar per primitive for
-``alpha_k``, the acting one outlined. Drawn with PIL, written with imageio (GIF with Pillow, MP4 with imageio-ffmpeg).
+scaled up (nearest neighbour) to at least ``min_height`` pixels, with a panel underneath: MiniGrid's mission (when the
+env has one), the step, the acting primitive in its colour (the colours of :func:`sb3_primitives.plots.primitive_colors`)
+and one bar per primitive for ``alpha_k``, the acting one outlined. Drawn with PIL, written with imageio (GIF with
+Pillow, MP4 with imageio-ffmpeg).
 
 MiniGrid: ``gym.make("Primitives-Pickup-v0", render_mode="rgb_array")``. MuJoCo (AntMaze) on a machine without a
 display: set ``MUJOCO_GL=egl`` (or ``osmesa``) before MuJoCo is imported.
@@ -60,6 +61,7 @@ def annotate_frame(
     step: int | None = None,
     min_height: int = 256,
     max_height: int | None = None,
+    caption: str | None = None,
 ) -> np.ndarray:
     """
     Scale a frame up and draw the acting primitive and alpha under it.
@@ -70,6 +72,7 @@ def annotate_frame(
     :param step: Step number to print (also keeps consecutive GIF frames distinct), or None
     :param min_height: Scale the frame up by an integer factor to at least this height
     :param max_height: Scale a taller frame down to this height (area averaging), or None; caps ``min_height``
+    :param caption: A line of text under the frame (e.g. MiniGrid's mission), or None
     :return: The annotated frame, ``(H', W', 3)`` uint8 with both sides multiples of 16 (what video codecs want)
     """
     frame = np.asarray(frame)
@@ -95,13 +98,17 @@ def annotate_frame(
             scale = max(1, min(scale, max_height // frame.shape[0]))
         image = image.resize((frame.shape[1] * scale, frame.shape[0] * scale), Image.Resampling.NEAREST)
     width = max(image.width, 40 * k + 16)
-    width, height = 16 * int(np.ceil(width / 16)), 16 * int(np.ceil((image.height + _PANEL_HEIGHT) / 16))
+    panel = _PANEL_HEIGHT + (14 if caption else 0)
+    width, height = 16 * int(np.ceil(width / 16)), 16 * int(np.ceil((image.height + panel) / 16))
     canvas = Image.new("RGB", (width, height), (255, 255, 255))
     canvas.paste(image, ((width - image.width) // 2, 0))
     draw = ImageDraw.Draw(canvas)
     colors = [tuple(int(255 * c) for c in rgb) for rgb in primitive_colors(k)]
     font = ImageFont.load_default(size=14)
     top = image.height + 4
+    if caption:
+        draw.text((8, top), caption, fill=(60, 60, 60), font=ImageFont.load_default(size=11))
+        top += 14
     label = f"primitive {int(chosen)} acts" if step is None else f"t={step}  primitive {int(chosen)} acts"
     draw.text((8, top), label, fill=colors[int(chosen)], font=font)
     # alpha bars
@@ -174,7 +181,9 @@ def record_rollout(
             action = dist.get_actions(deterministic=deterministic)
         chosen = int(dist.chosen[0])
         alpha = outputs.log_alpha[0].exp().cpu().numpy()
-        frames.append(annotate_frame(frame, alpha, chosen, step=len(frames), min_height=min_height, max_height=max_height))
+        caption = getattr(env.unwrapped, "mission", None)  # MiniGrid's mission string
+        caption = caption if isinstance(caption, str) else None
+        frames.append(annotate_frame(frame, alpha, chosen, len(frames), min_height, max_height, caption))
         chosen_list.append(chosen)
         alphas_list.append(alpha)
         episodes.append(episode)
