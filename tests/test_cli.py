@@ -1,5 +1,6 @@
 """The ``sb3-primitives`` command: train -> eval on a discrete and a continuous task, resume, and its error lines."""
 
+import importlib.util
 import json
 import os
 import shutil
@@ -43,8 +44,12 @@ def test_train_eval_resume_discrete(tmp_path):
         "--num-threads", "1", "n_steps=64", "batch_size=64", "n_epochs=2", "beta_ind=0.009",
     )  # fmt: skip
     assert train.returncode == 0, train.stderr
-    assert "━" in train.stdout + train.stderr  # SB3's (rich) progress bar
-    assert "tensorboard" not in train.stderr or "not installed" in train.stderr  # the csv / stdout fallback is said
+    if importlib.util.find_spec("rich") is not None and importlib.util.find_spec("tqdm") is not None:
+        assert "━" in train.stdout + train.stderr  # SB3's (rich) progress bar
+    if importlib.util.find_spec("tensorboard") is None:  # the csv / stdout fallback, said once
+        assert train.stderr.count("tensorboard is not installed: logging to csv and stdout only") == 1
+    else:
+        assert list(log_dir.glob("events.out.tfevents.*"))
     assert (log_dir / "model.zip").is_file()
     assert saved_num_timesteps(log_dir / "model.zip") == 512
     assert (log_dir / "checkpoints" / "primitives_ppo_256_steps.zip").is_file()
@@ -202,11 +207,8 @@ def test_error_bad_override(capsys, tmp_path, override, message):
 def test_error_exit_code_in_a_process():
     result = run_cli("train", "--algo", "primitives_ppo", "--env", "NoSuchEnv-v0")
     assert result.returncode == 2
-    assert result.stderr.strip() == (
-        "sb3-primitives train: error: unknown env id 'NoSuchEnv-v0'"
-        + result.stderr.strip().split("unknown env id 'NoSuchEnv-v0'", 1)[1]
-    )
-    assert len(result.stderr.strip().splitlines()) == 1
+    assert result.stderr.startswith("sb3-primitives train: error: unknown env id 'NoSuchEnv-v0'")
+    assert len(result.stderr.strip().splitlines()) == 1  # no traceback
 
 
 def test_plot_subcommand_registered():
