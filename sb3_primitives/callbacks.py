@@ -159,7 +159,7 @@ class UsageEvaluation:
         Four-rooms: its cell), or None when the env has no grid
     :param goals: Goal of each step's episode ``(N, G)`` (``info["goal"]`` at reset, or MiniGrid's mission tokens),
         or None
-    :param walls: Wall mask ``(rows, cols)`` of the grid (of the last episode), or None
+    :param walls: Wall mask ``(rows, cols)`` of the grid (as in the first episode), or None
     :param episode_returns: Undiscounted return of each finished episode
     :param episode_lengths: Length of each finished episode
     :param successes: ``info["is_success"]`` at the end of each finished episode (NaN where the env does not set it)
