@@ -1,0 +1,77 @@
+"""Every example script of the paper's experiments runs end to end with ``--smoke`` (examples/)."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def run_example(name: str, tmp_path: Path, *args: str) -> tuple[str, dict]:
+    out = tmp_path / f"{name}.json"
+    env = dict(os.environ, OMP_NUM_THREADS="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    proc = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), "--smoke", "--seeds", "0", "--json", str(out), *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        cwd=EXAMPLES.parent,
+    )
+    assert proc.returncode == 0, f"{name} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc.stdout, json.loads(out.read_text())
+
+
+def copy_gaps(stdout: str) -> list[float]:
+    return [float(v) for v in re.findall(r"max \|dlog pi\| ([0-9.e+-]+)", stdout)]
+
+
+def test_minigrid_retrain(tmp_path):
+    stdout, report = run_example("minigrid_retrain", tmp_path)
+    assert "success on B after fine-tuning" in stdout
+    assert {run["method"] for run in report["runs"]} == {"primitives", "flat"}
+    primitives = next(run for run in report["runs"] if run["method"] == "primitives")
+    assert len(primitives["curve_b"][-1]["result"]["usage"]) == 2
+
+
+def test_minigrid_copy_combine(tmp_path):
+    stdout, report = run_example("minigrid_copy_combine", tmp_path)
+    gaps = copy_gaps(stdout)
+    assert gaps and max(gaps) < 1e-4  # the 4-primitive copy acts like the 2-primitive model
+    assert report["runs"][0]["copy_gap"]["value"] < 1e-4
+    assert len(report["runs"][0]["curve_b"][-1]["result"]["usage"]) == 4
+
+
+def test_minigrid_zero_shot(tmp_path):
+    stdout, report = run_example("minigrid_zero_shot", tmp_path, "--n-primitives", "3")
+    assert "zero-shot: True" in stdout
+    primitives = next(run for run in report["runs"] if run["method"] == "primitives")
+    assert set(primitives["results"]) == {"A", "B", "C"} and len(primitives["results"]["A"]["usage"]) == 3
+
+
+def test_fourrooms_continual(tmp_path):
+    stdout, report = run_example("fourrooms_continual", tmp_path)
+    assert "frames per stage" in stdout
+    for run in report["runs"]:
+        assert [s["env_id"] for s in run["result"]["stages"]] == [f"Primitives-FourRooms-v{i}" for i in range(3)]
+        assert [s["threshold"] for s in run["result"]["stages"]] == [1.0, 1.0, 0.6]
+
+
+def test_bandits(tmp_path):
+    stdout, report = run_example("bandits", tmp_path)
+    assert "least-used primitive" in stdout
+    primitives = next(run for run in report["runs"] if run["method"] == "primitives")
+    assert len(primitives["checkpoints"][-1]["training_usage"]) == 2
+
+
+@pytest.mark.filterwarnings("ignore")
+def test_antmaze(tmp_path):
+    stdout, report = run_example("antmaze", tmp_path, "--goals", "3")
+    gaps = copy_gaps(stdout)
+    assert len(gaps) == 2 and max(gaps) < 1e-4  # zero-initialised goal inputs: the copies act like the walker
+    assert {run["method"] for run in report["runs"]} == {"primitives", "flat"}
