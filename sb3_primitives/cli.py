@@ -252,14 +252,15 @@ def detect_algo(path: str | os.PathLike) -> str | None:
     return None
 
 
-def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str = "auto"):
+def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str = "auto", **changes: Any):
     """
     Load a saved model, checking its algorithm and, with ``env``, its spaces.
 
     :param path: The ``.zip``
     :param algo: The expected algorithm, or None to detect it
-    :param env: The env it will run on (checked against the saved spaces)
+    :param env: The env it will run on (checked against the saved spaces; set as the model's env)
     :param device: Torch device
+    :param changes: Attributes to change on load (SB3's ``load(**kwargs)``, e.g. ``learning_rate``)
     :return: ``(model, algo)``
     """
     if not Path(path).is_file():
@@ -270,7 +271,10 @@ def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str 
     if algo is not None and algo != detected:
         raise CLIError(f"{str(path)!r} is a {detected} model, not --algo {algo}")
     cls = get_algo_class(detected)
-    model = cls.load(path, device=device, print_system_info=False)
+    try:
+        model = cls.load(path, device=device, print_system_info=False, **changes)
+    except ValueError as error:  # e.g. policy_kwargs that differ from the stored ones
+        raise CLIError(f"cannot load {str(path)!r} with {sorted(changes)}: {error}") from None
     if env is not None:
         if model.observation_space != env.observation_space:
             raise CLIError(
@@ -281,6 +285,7 @@ def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str 
             raise CLIError(
                 f"action space mismatch: {str(path)!r} was trained on {model.action_space}, the env has {env.action_space}"
             )
+        model.set_env(env)
     return model, detected
 
 
@@ -303,6 +308,17 @@ def env_settings_beside(model_path: str | os.PathLike, env_id: str) -> dict[str,
                     settings["wrapper_class"] = get_wrapper_class({"env_wrapper": entry["env_wrapper"]})
                 return settings
     return {"env_kwargs": {}, "wrapper_class": None}
+
+
+def _plain(value: Any) -> Any:
+    """:return: ``value`` with tuples as lists and anything yaml cannot write as its repr (for config.yml)."""
+    if isinstance(value, dict):
+        return {str(key): _plain(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(item) for item in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    return repr(value)
 
 
 # --- train -----------------------------------------------------------------------------------------------------
@@ -339,7 +355,8 @@ def run_train(args: argparse.Namespace) -> int:
 
         th.set_num_threads(args.num_threads)
     hyperparams = load_hyperparams(args.algo, args.env, args.config)
-    hyperparams.update(parse_overrides(args.overrides))
+    overrides = parse_overrides(args.overrides)
+    hyperparams.update(overrides)
     if args.n_envs is not None:
         hyperparams["n_envs"] = args.n_envs
     if args.timesteps is not None:
@@ -353,11 +370,11 @@ def run_train(args: argparse.Namespace) -> int:
     log_dir.mkdir(parents=True, exist_ok=True)
 
     env = make_env(args.env, n_envs, args.seed, settings)
-    eval_env = make_env(args.env, args.eval_envs, args.seed + 10_000, settings)
     cls = get_algo_class(args.algo)
     if args.resume is not None:
-        model, _ = load_model(args.resume, args.algo, env=env, device=args.device)
-        model.set_env(env)
+        # the saved model keeps its hyperparameters; only the ones overridden on the command line change
+        changes = {key: kwargs[key] for key in overrides if key in kwargs and key != "policy"}
+        model, _ = load_model(args.resume, args.algo, env=env, device=args.device, **changes)
     else:
         try:
             model = cls(env=env, seed=args.seed, verbose=args.verbose, device=args.device, **kwargs)
@@ -366,7 +383,7 @@ def run_train(args: argparse.Namespace) -> int:
     model.set_logger(configure(str(log_dir), _logger_formats()))
 
     # the config actually used: a yaml entry that `--config` reads back (plus where it came from)
-    used = dict(hyperparams)
+    used = _plain(hyperparams)
     used["n_timesteps"] = n_timesteps
     source = f"config: {args.config or default_config(args.algo)}" + (f", resumed from {args.resume}" if args.resume else "")
     with open(log_dir / "config.yml", "w") as file:
@@ -380,7 +397,8 @@ def run_train(args: argparse.Namespace) -> int:
         callbacks.append(
             CheckpointCallback(max(save_freq // n_envs, 1), str(log_dir / "checkpoints"), name_prefix=args.algo, verbose=1)
         )
-    if eval_freq > 0:
+    eval_env = make_env(args.env, args.eval_envs, args.seed + 10_000, settings) if eval_freq > 0 else None
+    if eval_env is not None:
         callbacks.append(
             EvalCallback(
                 eval_env,
@@ -411,7 +429,8 @@ def run_train(args: argparse.Namespace) -> int:
     model.save(model_path)
     print(f"saved {model_path} ({model.num_timesteps} timesteps) and {log_dir / 'config.yml'}")
     env.close()
-    eval_env.close()
+    if eval_env is not None:
+        eval_env.close()
     return 0
 
 
@@ -478,7 +497,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--timesteps", type=int, default=None, help="override n_timesteps (with --resume: more steps)")
     train.add_argument("--n-envs", type=int, default=None, help="override n_envs")
     train.add_argument("--log-dir", default=None, help="output folder (default logs/<algo>/<env>_<seed>)")
-    train.add_argument("--resume", default=None, metavar="PATH", help="continue training a saved model / checkpoint")
+    train.add_argument(
+        "--resume",
+        default=None,
+        metavar="PATH",
+        help="continue training a saved model / checkpoint (its own hyperparameters, changed by the key=value overrides)",
+    )
     train.add_argument("--save-freq", type=int, default=None, help="checkpoint every N steps (default n_timesteps/5; 0: off)")
     train.add_argument("--eval-freq", type=int, default=None, help="evaluate every N steps (default n_timesteps/10; 0: off)")
     train.add_argument("--eval-episodes", type=int, default=20, help="episodes per evaluation")

@@ -78,9 +78,13 @@ def test_train_eval_resume_discrete(tmp_path):
         "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--timesteps", "256", "--n-envs", "2",
         "--log-dir", str(tmp_path / "resumed"), "--resume", str(log_dir / "checkpoints" / "primitives_ppo_256_steps.zip"),
         "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1", "n_steps=64", "batch_size=64",
+        "ent_coef=0.05",
     )  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr
     assert saved_num_timesteps(tmp_path / "resumed" / "model.zip") == 512
+    with zipfile.ZipFile(tmp_path / "resumed" / "model.zip") as archive:
+        data = json.loads(archive.read("data"))
+    assert data["ent_coef"] == 0.05 and data["beta_ind"] == 0.009  # the override applies, the checkpoint's values stay
     assert "resumed from" in (tmp_path / "resumed" / "config.yml").read_text()
 
 
