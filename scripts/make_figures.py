@@ -5,7 +5,7 @@
 1. Four-rooms continual run, ``Primitives-FourRooms-v0 -> v1 -> v2`` (2, 4, then 8 goals), one PPO with K = 4
    primitives, the task label switched between ``learn()`` calls: usage over training (rollouts, and the
    ``EvalCallback``'s deterministic episodes) and per task (evaluation); then evaluation episodes on v2: the spatial
-   map and the embeddings of states / goals / actions.
+   map.
 2. Learning curves on ``Primitives-FourRooms-v0``: primitives (K = 4) against flat SB3 PPO, 3 seeds each, read from
    ``Monitor`` files laid out as ``RUNS/curves/<method>/<seed>/``.
 3. MiniGrid Pickup ("go fetch a yellow box"): a short run, its spatial map, the embeddings (goals: the mission
@@ -67,7 +67,7 @@ def four_rooms_continual(out: str, runs: str, steps: int, seed: int) -> None:
     result = evaluate_usage(model, make_vec_env("Primitives-FourRooms-v2", n_envs=4, seed=seed + 200), n_episodes=40)
     result.save(os.path.join(log_dir, "usage_eval.npz"))
     plot_spatial_usage(result, os.path.join(out, "spatial_usage_fourrooms.png"))
-    plot_embedding(result, os.path.join(out, "embedding_fourrooms.png"))
+    # (no embedding here: one-hot states embed poorly with PCA; the MiniGrid one is drawn below)
 
 
 def learning_curves(out: str, runs: str, steps: int, seeds: int) -> None:
