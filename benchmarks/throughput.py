@@ -1,0 +1,63 @@
+"""Training throughput: SB3's PPO against PrimitivesPPO with K primitives, measured in the same run.
+
+Each primitive has the same network as the stock policy (``net_arch`` 64-64 for the policy and the value trunks),
+so K primitives do K times the stock network's work; the question is how much of SB3's per-step overhead the
+ensemble adds. Prints frames per second (rollout + update) and the ratios; targets: K=4 >= 0.8x stock PPO and
+K=16 >= 0.5x K=1.
+
+    python benchmarks/throughput.py                 # CartPole-v1 and Primitives-Pickup-v0
+    python benchmarks/throughput.py --envs CartPole-v1 --ks 1 4 --timesteps 8192
+"""
+
+import argparse
+import time
+
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_primitives
+from sb3_primitives import PPO
+
+POLICIES = {"CartPole-v1": "MlpPolicy", "Primitives-Pickup-v0": "MultiInputPolicy"}
+
+
+def fps(algo, env_id: str, timesteps: int, n_envs: int, seed: int, **kwargs) -> float:
+    env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
+    model = algo(POLICIES.get(env_id, "MlpPolicy"), env, n_steps=256, batch_size=256, n_epochs=4, seed=seed, **kwargs)
+    model.learn(n_envs * 256)  # warm-up iteration (allocations, first dispatches)
+    start = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", nargs="+", default=list(POLICIES))
+    parser.add_argument("--ks", nargs="+", type=int, default=[1, 2, 4, 8, 16])
+    parser.add_argument("--timesteps", type=int, default=16_384)
+    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+    print(f"sb3-primitives {sb3_primitives.__version__}, stable-baselines3 {sb3.__version__}, torch {th.__version__}, "
+          f"{args.threads} thread(s), {args.n_envs} envs, {args.timesteps} timesteps per measurement")  # fmt: skip
+    for env_id in args.envs:
+        stock = fps(sb3.PPO, env_id, args.timesteps, args.n_envs, args.seed)
+        results = {k: fps(PPO, env_id, args.timesteps, args.n_envs, args.seed, policy_kwargs=dict(n_primitives=k))
+                   for k in args.ks}  # fmt: skip
+        print(f"\n{env_id}\n{'policy':<22}{'fps':>9}{'vs stock':>10}{'vs K=1':>9}")
+        print(f"{'SB3 PPO':<22}{stock:>9.0f}{1.0:>10.2f}{'':>9}")
+        base = results.get(1)
+        for k, value in results.items():
+            vs_k1 = f"{value / base:>9.2f}" if base else f"{'':>9}"
+            print(f"{f'PrimitivesPPO K={k}':<22}{value:>9.0f}{value / stock:>10.2f}{vs_k1}")
+        if 4 in results:
+            print(f"target K=4 >= 0.8x stock: {'met' if results[4] >= 0.8 * stock else 'NOT met'} ({results[4] / stock:.2f})")
+        if 16 in results and base:
+            print(f"target K=16 >= 0.5x K=1: {'met' if results[16] >= 0.5 * base else 'NOT met'} ({results[16] / base:.2f})")
+
+
+if __name__ == "__main__":
+    main()
