@@ -9,7 +9,9 @@
 2. Learning curves on ``Primitives-FourRooms-v0``: primitives (K = 4) against flat SB3 PPO, 3 seeds each, read from
    ``Monitor`` files laid out as ``RUNS/curves/<method>/<seed>/``.
 3. MiniGrid Pickup ("go fetch a yellow box"): a short run, its spatial map, the embeddings (goals: the mission
-   tokens) and a GIF of one episode with the acting primitive and alpha.
+   tokens) and a GIF of one episode with the acting primitive and alpha. It uses ``MultiInputPolicy``'s default
+   extractor (SB3's ``CombinedExtractor``): with the paper's ``MiniGridFeaturesExtractor`` one primitive acted in
+   every cell at this budget (10k frames), which makes a poor illustration.
 4. AntCross3 (MuJoCo, needs ``MUJOCO_GL=egl``; skipped with ``--no-mujoco``): a GIF of the first steps.
 
 The runs are short: the figures show what the tools draw, not the paper's results.
