@@ -371,6 +371,10 @@ def test_combine_different_action_spaces_raises():
         combine(make_ppo(), sb3.PPO("MlpPolicy", "CartPole-v1"))
     with pytest.raises(ValueError, match="at least one"):
         combine()
+    # one trunk (or one learned gate) for all primitives: two different models cannot be merged
+    for shared in (dict(share_primitive_trunk=True, features_extractor_class=SmallMlpExtractor), dict(gating="learned")):
+        with pytest.raises(ValueError, match="shared by all primitives"):
+            combine(make_ppo(seed=0, **shared), make_ppo(seed=1, **shared))
 
 
 def test_grow_to_smaller_observation_raises():
