@@ -46,7 +46,7 @@ def copy_gap(model, model4, env) -> tuple[float, float]:
 
 
 def main() -> None:
-    p = parser(__doc__, timesteps=15_000, eval_episodes=20)
+    p = parser(__doc__, timesteps=10_000, eval_episodes=10)
     p.add_argument("--n-points", type=int, default=2, help="evaluations along the training on B")
     args = parse(p)
     n_points = 1 if args.smoke else args.n_points

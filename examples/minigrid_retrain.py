@@ -33,7 +33,7 @@ TASK_A, TASK_B = "Primitives-Pickup-v0", "Primitives-Unlock-v0"
 
 
 def main() -> None:
-    p = parser(__doc__, timesteps=15_000, eval_episodes=20)
+    p = parser(__doc__, timesteps=10_000, eval_episodes=10)
     p.add_argument("--n-points", type=int, default=2, help="evaluations along the fine-tuning on B")
     args = parse(p)
     n_points = 1 if args.smoke else args.n_points

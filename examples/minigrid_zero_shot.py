@@ -18,7 +18,7 @@ TASK_A, TASK_B, TASK_C = "Primitives-Pickup-v0", "Primitives-Unlock-v0", "Primit
 
 
 def main() -> None:
-    p = parser(__doc__, timesteps=30_000, eval_episodes=20)
+    p = parser(__doc__, timesteps=20_000, eval_episodes=10)
     p.add_argument("--n-primitives", type=int, default=4, help="primitives trained on C (default %(default)s)")
     args = parse(p)
     print(f"MiniGrid zero-shot: train on {TASK_C} (C) for {args.timesteps} frames, evaluate on C, A, B")
