@@ -39,7 +39,7 @@ _PER_STEP_FIELDS = ("chosen", "env_rewards")
 
 
 class _PrimitiveFieldsMixin:
-    """Per-primitive storage and GAE, shared by the Box and Dict buffers."""
+    """Per-primitive storage and GAE, shared by the Box and Dict buffers (put before SB3's class in the bases)."""
 
     buffer_size: int
     n_envs: int
@@ -52,13 +52,25 @@ class _PrimitiveFieldsMixin:
     advantages: np.ndarray
     returns: np.ndarray
 
-    def _init_primitive_fields(self, n_primitives: int, latent_dim: int) -> None:
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+        n_primitives: int = 1,
+        latent_dim: int = 1,
+    ):
         if n_primitives < 1 or latent_dim < 1:
             raise ValueError(f"n_primitives and latent_dim must be >= 1, got {n_primitives} and {latent_dim}")
         self.n_primitives = n_primitives
         self.latent_dim = latent_dim
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)  # type: ignore[call-arg]
 
-    def _reset_primitive_fields(self) -> None:
+    def reset(self) -> None:
         shape, k = (self.buffer_size, self.n_envs), self.n_primitives
         self.noise = np.zeros((*shape, k, self.latent_dim), dtype=np.float32)
         self.alphas = np.zeros((*shape, k), dtype=np.float32)
@@ -69,6 +81,7 @@ class _PrimitiveFieldsMixin:
         self.returns_k = np.zeros((*shape, k), dtype=np.float32)
         self.env_rewards = np.zeros(shape, dtype=np.float32)
         self.info_costs = np.zeros((*shape, k), dtype=np.float32)
+        super().reset()  # type: ignore[misc]
 
     def add_primitive_fields(
         self,
@@ -125,12 +138,14 @@ class _PrimitiveFieldsMixin:
         self.advantages = self.advantages_k.sum(-1)
         self.returns = self.advantages + self.values
 
-    def _flatten_primitive_fields(self) -> None:
+    def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:
         if not self.generator_ready:
             for name in (*_PRIMITIVE_FIELDS, "info_costs", "rewards_k"):
                 self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])  # type: ignore[attr-defined]
+        yield from super().get(batch_size)  # type: ignore[misc]
 
-    def _primitive_samples(self, base: NamedTuple, batch_inds: np.ndarray) -> PrimitivesRolloutBufferSamples:
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:
+        base = super()._get_samples(batch_inds, env)  # type: ignore[misc]
         # swap_and_flatten makes (T, E) fields (T * E, 1): flatten those like SB3 flattens values and log-probs
         extras = (
             self.__dict__[name][batch_inds].reshape(-1) if name in _PER_STEP_FIELDS else self.__dict__[name][batch_inds]
@@ -154,60 +169,8 @@ class PrimitivesRolloutBuffer(_PrimitiveFieldsMixin, RolloutBuffer):
     :param latent_dim: Encoder size d
     """
 
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-        n_primitives: int = 1,
-        latent_dim: int = 1,
-    ):
-        self._init_primitive_fields(n_primitives, latent_dim)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
-
-    def reset(self) -> None:
-        self._reset_primitive_fields()
-        super().reset()
-
-    def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:  # type: ignore[override]
-        self._flatten_primitive_fields()
-        yield from super().get(batch_size)  # type: ignore[misc]
-
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:  # type: ignore[override]
-        return self._primitive_samples(super()._get_samples(batch_inds, env), batch_inds)
-
 
 class PrimitivesDictRolloutBuffer(_PrimitiveFieldsMixin, DictRolloutBuffer):
     """
     SB3's ``DictRolloutBuffer`` plus the per-primitive fields (same arguments as ``PrimitivesRolloutBuffer``).
     """
-
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Dict,
-        action_space: spaces.Space,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-        n_primitives: int = 1,
-        latent_dim: int = 1,
-    ):
-        self._init_primitive_fields(n_primitives, latent_dim)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
-
-    def reset(self) -> None:
-        self._reset_primitive_fields()
-        super().reset()
-
-    def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:  # type: ignore[override]
-        self._flatten_primitive_fields()
-        yield from super().get(batch_size)  # type: ignore[misc]
-
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:  # type: ignore[override]
-        return self._primitive_samples(super()._get_samples(batch_inds, env), batch_inds)
