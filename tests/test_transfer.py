@@ -214,7 +214,7 @@ def test_remove_primitives_learned_gate_selects_columns():
     "policy_kwargs",
     [{}, dict(net_arch=[]), dict(features_extractor_class=SmallMlpExtractor, share_features_extractor=False)],
 )
-def test_transfer_grows_observation_with_identical_actions(policy_kwargs):
+def test_transfer_grows_observation_with_identical_actions(policy_kwargs, tmp_path):
     model = make_ppo("Pendulum-v1", **policy_kwargs)
     perturb(model.policy)
     grown = transfer_to_env(model, AppendGoal(gym.make("Pendulum-v1")), primitives=[0, 0, 1, 1])
@@ -222,6 +222,9 @@ def test_transfer_grows_observation_with_identical_actions(policy_kwargs):
     obs = random_obs(model.observation_space)
     goal = th.randn(obs.shape[0], 2)
     assert_same_behaviour(model.policy, grown.policy, obs, th.cat([obs, goal], dim=1))
+    grown.save(tmp_path / "grown.zip")
+    loaded = PPO.load(tmp_path / "grown.zip", env=AppendGoal(gym.make("Pendulum-v1")))
+    assert_same_behaviour(model.policy, loaded.policy, obs, th.cat([obs, goal], dim=1))
     # the layers that see the observation got zero weights for g; training moves them (it can learn to use g)
     old_state, state = model.policy.state_dict(), grown.policy.state_dict()
     grown_keys = [key for key in state if key.endswith("weight") and state[key].shape[1:] != old_state[key].shape[1:]]
