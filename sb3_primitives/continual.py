@@ -210,6 +210,7 @@ def run_continual(
     seed: int | None = None,
     json_path: str | os.PathLike | None = None,
     evaluate: EvaluateFn | None = None,
+    between_stages: Callable[[BaseAlgorithm, Stage, VecEnv], BaseAlgorithm] | None = None,
     verbose: int = 0,
 ) -> ContinualResult:
     """
@@ -229,8 +230,11 @@ def run_continual(
     :param json_path: If given, write the result there as JSON
     :param evaluate: Evaluation function with the signature of :func:`sb3_primitives.evaluation.evaluate_success`
         (default: that function)
-    :param verbose: Print one line per evaluation and per stage
-    :return: The result
+    :param between_stages: Called before every stage but the first with (model, stage, its training env); returns
+        the model to train on it, e.g. ``lambda m, s, env: transfer_to_env(add_primitives(m, copies=[0]), env)``
+        (``sb3_primitives.transfer``). Default: the same model continues
+    :param verbose: Print one line per stage
+    :return: The result; the final model is ``result.model`` (not part of the JSON)
     """
     if not isinstance(model, BaseAlgorithm):
         raise TypeError(f"model must be an SB3 algorithm, got {type(model).__name__}")
@@ -252,6 +256,10 @@ def run_continual(
         eval_env = make_vec_env(
             stage.env_id, n_envs=1, seed=None if stage_seed is None else stage_seed + 500, env_kwargs=stage.env_kwargs
         )
+        if between_stages is not None and i > 0:
+            model = between_stages(model, stage, train_env)
+            if not isinstance(model, BaseAlgorithm):
+                raise TypeError(f"between_stages must return an SB3 algorithm, got {type(model).__name__}")
         model.set_env(train_env)  # checks the spaces; forces a reset
         callback = _StageCallback(eval_env, stage, int(eval_freq), int(n_eval_episodes), deterministic, evaluate)
         start = model.num_timesteps
@@ -275,6 +283,7 @@ def run_continual(
         train_env.close()
         eval_env.close()
     result = ContinualResult(type(model).__name__, results)
+    result.model = model  # type: ignore[attr-defined]  # not a dataclass field: kept out of to_dict / JSON
     if json_path is not None:
         result.save_json(json_path)
     return result

@@ -87,6 +87,20 @@ def test_run_continual_custom_evaluate_function():
     assert result.stages[0].reached and calls == [(7, True)]
 
 
+def test_run_continual_between_stages_changes_the_model():
+    from sb3_primitives.transfer import add_primitives
+
+    def grow(model, stage, env):
+        return add_primitives(model, copies=[0])
+
+    model = make_model()
+    result = run_continual(model, [Stage(succeeding, 1.0, 8)] * 3, eval_freq=8, n_eval_episodes=2, between_stages=grow)
+    assert [len(stage.usage) for stage in result.stages] == [3, 4, 5]
+    assert result.model.policy.n_primitives == 5 and result.model.num_timesteps == 24
+    with pytest.raises(TypeError, match="between_stages"):
+        run_continual(model, [Stage(succeeding, 1.0, 8)] * 2, eval_freq=8, between_stages=lambda m, s, e: None)
+
+
 def test_four_rooms_stages_are_the_papers():
     stages = four_rooms_stages([10, 20, 30])
     assert [s.env_id for s in stages] == [f"Primitives-FourRooms-v{i}" for i in range(3)]
