@@ -14,7 +14,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 def run_example(name: str, tmp_path: Path, *args: str) -> tuple[str, dict]:
     out = tmp_path / f"{name}.json"
-    env = dict(os.environ, OMP_NUM_THREADS="1", MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    env = dict(os.environ, OMP_NUM_THREADS="1")
     proc = subprocess.run(
         [sys.executable, str(EXAMPLES / f"{name}.py"), "--smoke", "--seeds", "0", "--json", str(out), *args],
         capture_output=True,
