@@ -252,17 +252,20 @@ def detect_algo(path: str | os.PathLike) -> str | None:
     return None
 
 
-def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str = "auto", **changes: Any):
+def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str = "auto", train: bool = False, **changes: Any):
     """
-    Load a saved model, checking its algorithm and, with ``env``, its spaces.
+    Load a saved model, checking its algorithm and, with ``env``, its spaces (before loading the weights).
 
     :param path: The ``.zip``
     :param algo: The expected algorithm, or None to detect it
-    :param env: The env it will run on (checked against the saved spaces; set as the model's env)
+    :param env: The env it will run on (checked against the saved spaces)
     :param device: Torch device
+    :param train: Attach ``env`` to the model to continue training (any number of envs)
     :param changes: Attributes to change on load (SB3's ``load(**kwargs)``, e.g. ``learning_rate``)
     :return: ``(model, algo)``
     """
+    from stable_baselines3.common.save_util import json_to_data
+
     if not Path(path).is_file():
         raise CLIError(f"model file {str(path)!r} not found")
     detected = detect_algo(path)
@@ -270,22 +273,18 @@ def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str 
         raise CLIError(f"{str(path)!r} was saved by an algorithm other than {', '.join(ALGOS)}")
     if algo is not None and algo != detected:
         raise CLIError(f"{str(path)!r} is a {detected} model, not --algo {algo}")
+    if env is not None:
+        with zipfile.ZipFile(path) as archive:
+            data = json_to_data(archive.read("data").decode())
+        for name in ("observation", "action"):
+            saved, current = data.get(f"{name}_space"), getattr(env, f"{name}_space")
+            if saved is not None and saved != current:
+                raise CLIError(f"{name} space mismatch: {str(path)!r} was trained on {saved}, the env has {current}")
     cls = get_algo_class(detected)
     try:
-        model = cls.load(path, device=device, print_system_info=False, **changes)
+        model = cls.load(path, env=env if train else None, device=device, print_system_info=False, **changes)
     except ValueError as error:  # e.g. policy_kwargs that differ from the stored ones
         raise CLIError(f"cannot load {str(path)!r} with {sorted(changes)}: {error}") from None
-    if env is not None:
-        if model.observation_space != env.observation_space:
-            raise CLIError(
-                f"observation space mismatch: {str(path)!r} was trained on {model.observation_space}, "
-                f"the env has {env.observation_space}"
-            )
-        if model.action_space != env.action_space:
-            raise CLIError(
-                f"action space mismatch: {str(path)!r} was trained on {model.action_space}, the env has {env.action_space}"
-            )
-        model.set_env(env)
     return model, detected
 
 
@@ -374,7 +373,7 @@ def run_train(args: argparse.Namespace) -> int:
     if args.resume is not None:
         # the saved model keeps its hyperparameters; only the ones overridden on the command line change
         changes = {key: kwargs[key] for key in overrides if key in kwargs and key != "policy"}
-        model, _ = load_model(args.resume, args.algo, env=env, device=args.device, **changes)
+        model, _ = load_model(args.resume, args.algo, env=env, device=args.device, train=True, **changes)
     else:
         try:
             model = cls(env=env, seed=args.seed, verbose=args.verbose, device=args.device, **kwargs)

@@ -62,7 +62,7 @@ def test_train_eval_resume_discrete(tmp_path):
 
     evaluation = run_cli(
         "eval", "--env", "Primitives-FourRooms-v0", "--model", str(log_dir / "model.zip"), "--episodes", "4",
-        "--n-envs", "2", "--json", "--num-threads", "1",
+        "--n-envs", "3", "--json", "--num-threads", "1",
     )  # fmt: skip
     assert evaluation.returncode == 0, evaluation.stderr
     assert "success rate:" in evaluation.stdout and "95% Wilson CI" in evaluation.stdout
@@ -73,9 +73,9 @@ def test_train_eval_resume_discrete(tmp_path):
     assert 1 <= result["mean_length"] <= 300
     assert len(result["usage"]) == 2 and sum(result["usage"]) == pytest.approx(1.0)
 
-    # resume from the checkpoint: the step counter continues (reset_num_timesteps=False)
+    # resume from the checkpoint (with another number of envs): the step counter continues (reset_num_timesteps=False)
     resumed = run_cli(
-        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--timesteps", "256", "--n-envs", "2",
+        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--timesteps", "256", "--n-envs", "4",
         "--log-dir", str(tmp_path / "resumed"), "--resume", str(log_dir / "checkpoints" / "primitives_ppo_256_steps.zip"),
         "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1", "n_steps=64", "batch_size=64",
         "ent_coef=0.05",
