@@ -228,6 +228,8 @@ def make_env(env_id: str, n_envs: int, seed: int | None, settings: dict[str, Any
         raise CLIError(f"env {env_id!r} needs a missing package: {error}") from None
     except TypeError as error:
         raise CLIError(f"bad env_kwargs for {env_id!r}: {error}") from None
+    except ValueError as error:  # an env argument or a wrapper refused
+        raise CLIError(f"cannot make {env_id!r} with these env_kwargs / env_wrapper: {error}") from None
 
 
 # --- saved models ----------------------------------------------------------------------------------------------

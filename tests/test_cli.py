@@ -229,3 +229,34 @@ def test_plot_subcommand_registered():
     else:
         if hasattr(plots, "register_cli"):
             assert "plot" in choices
+
+
+@pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="env_wrapper is parsed by rl-zoo3")
+def test_env_wrapper_and_env_kwargs_reach_train_and_eval(tmp_path, capsys):
+    """rl-zoo3's env_wrapper / env_kwargs keys; eval rebuilds the same env from the config.yml beside the model."""
+    config = tmp_path / "mine.yml"
+    config.write_text(
+        "Primitives-FourRooms-v1:\n"
+        "  n_envs: 2\n"
+        "  n_timesteps: 64\n"
+        "  policy: MlpPolicy\n"
+        "  n_steps: 32\n"
+        "  batch_size: 64\n"
+        "  env_kwargs: {max_steps: 20}\n"
+        "  env_wrapper:\n"
+        "    - gymnasium.wrappers.FrameStackObservation: {stack_size: 2}\n"
+        "  policy_kwargs: 'dict(n_primitives=2, net_arch=[8])'\n"
+    )
+    log_dir = tmp_path / "run"
+    argv = ["train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v1", "--config", str(config), "--log-dir",
+            str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar"]  # fmt: skip
+    assert main(argv) == 0
+    model = PPO.load(log_dir / "model.zip", device="cpu")
+    assert model.observation_space.shape == (2, 104)  # two stacked one-hot observations
+    capsys.readouterr()
+    argv = ["eval", "--env", "Primitives-FourRooms-v1", "--model", str(log_dir / "model.zip"), "--episodes", "2", "--json"]
+    assert main(argv) == 0
+    assert last_json(capsys.readouterr().out)["mean_length"] <= 20  # env_kwargs max_steps=20 from config.yml
+    # without the config beside it, the plain env does not match the model
+    (log_dir / "config.yml").unlink()
+    check_error(capsys, argv, "observation space mismatch")
