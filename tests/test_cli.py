@@ -201,6 +201,7 @@ def test_error_observation_space_mismatch(capsys, saved_models):
         ("n_envs=0", "bad n_envs 0"),
         ("normalize=True", "handled by the rl-zoo3 launcher only"),
         ("n_steps=-4", "invalid hyperparameters for ppo on CartPole-v1"),
+        ("seed=3", "'seed' is set on the command line: use --seed"),
     ],
 )
 def test_error_bad_override(capsys, tmp_path, override, message):
