@@ -169,7 +169,8 @@ def prepare_hyperparams(algo: str, hyperparams: dict[str, Any]) -> tuple[dict[st
     for key in ZOO_ONLY_KEYS:
         if key in params:
             raise CLIError(f"hyperparameter {key!r} is handled by the rl-zoo3 launcher only (python -m sb3_primitives.zoo)")
-    for key, option in (("seed", "--seed"), ("device", "--device"), ("verbose", "--verbose"), ("tensorboard_log", "--log-dir")):
+    command_line = {"seed": "--seed", "device": "--device", "verbose": "--verbose", "tensorboard_log": "--log-dir"}
+    for key, option in command_line.items():
         if key in params:
             raise CLIError(f"{key!r} is set on the command line: use {option}")
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "env"}
