@@ -40,7 +40,7 @@ def copy_gap(walker, model, env) -> float:
 
 
 def main() -> None:
-    p = parser(__doc__, timesteps=20_000, eval_episodes=20)
+    p = parser(__doc__, timesteps=15_000, eval_episodes=20)
     p.add_argument("--pretrain-timesteps", type=int, default=None, help="phase-1 frames (default: --timesteps)")
     p.add_argument("--goals", type=int, nargs="+", default=[3, 10], choices=sorted(MAZES), help="maze goal sets")
     args = parse(p)
