@@ -34,6 +34,17 @@ LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 SelfPrimitiveMixture = TypeVar("SelfPrimitiveMixture", bound="PrimitiveMixtureDistribution")
 
 
+def sample_categorical(logits: th.Tensor) -> th.Tensor:
+    """
+    One exact sample per row of a categorical given by (unnormalised) log-probabilities over the last axis,
+    by the Gumbel-max trick: ``argmax(logits + G)``, ``G = -log(E)``, ``E ~ Exp(1)`` (no ``multinomial`` checks).
+
+    :param logits: ``(..., n)``
+    :return: ``(...)`` long indices
+    """
+    return (logits - th.empty_like(logits).exponential_().log()).argmax(-1)
+
+
 def n_action_params(action_space: spaces.Space) -> int:
     """:return: number of decoder outputs per primitive for ``action_space`` (logits or Gaussian means)."""
     if isinstance(action_space, spaces.Discrete):
@@ -133,10 +144,7 @@ class PrimitiveMixtureDistribution(Distribution):
     def primitive_actions(self, deterministic: bool = False) -> th.Tensor:
         """:return: one action of every primitive, ``(batch, K, *action_shape)``."""
         if self.is_categorical:
-            if deterministic:
-                return self.logits.argmax(-1)
-            flat = th.multinomial(self.logits.reshape(-1, self.logits.shape[-1]).exp(), 1)
-            return flat.reshape(self.batch_size, self.n_primitives)
+            return self.logits.argmax(-1) if deterministic else sample_categorical(self.logits)
         actions = self.base.get_actions(deterministic=deterministic)
         return actions.reshape(self.batch_size, self.n_primitives, *self.action_shape)
 
@@ -144,7 +152,7 @@ class PrimitiveMixtureDistribution(Distribution):
         """:return: the acting primitive, ``(batch,)``: ``argmax alpha`` if deterministic or ``argmax`` mode."""
         if deterministic or self.selection == "argmax":
             return self.log_alpha.argmax(-1)
-        return th.multinomial(self.log_alpha.exp(), 1).squeeze(-1)
+        return sample_categorical(self.log_alpha)
 
     def gather_primitive(self, values: th.Tensor, chosen: th.Tensor) -> th.Tensor:
         """:return: ``values[b, chosen[b]]`` for a ``(batch, K, ...)`` tensor."""
