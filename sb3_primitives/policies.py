@@ -427,3 +427,10 @@ class MultiInputInfoBottleneckEnsemblePolicy(InfoBottleneckEnsemblePolicy):
 MlpPolicy = InfoBottleneckEnsemblePolicy
 CnnPolicy = InfoBottleneckEnsembleCnnPolicy
 MultiInputPolicy = MultiInputInfoBottleneckEnsemblePolicy
+
+POLICY_ALIASES: dict[str, type[InfoBottleneckEnsemblePolicy]] = {
+    "MlpPolicy": InfoBottleneckEnsemblePolicy,
+    "CnnPolicy": InfoBottleneckEnsembleCnnPolicy,
+    "MultiInputPolicy": MultiInputInfoBottleneckEnsemblePolicy,
+    "InfoBottleneckEnsemblePolicy": InfoBottleneckEnsemblePolicy,
+}

@@ -10,11 +10,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 
 from sb3_primitives.losses import ppo_surrogate
 from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
-from sb3_primitives.policies import (
-    InfoBottleneckEnsembleCnnPolicy,
-    InfoBottleneckEnsemblePolicy,
-    MultiInputInfoBottleneckEnsemblePolicy,
-)
+from sb3_primitives.policies import POLICY_ALIASES, InfoBottleneckEnsemblePolicy
 
 SelfPrimitivesPPO = TypeVar("SelfPrimitivesPPO", bound="PrimitivesPPO")
 
@@ -33,12 +29,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
-        "MlpPolicy": InfoBottleneckEnsemblePolicy,
-        "CnnPolicy": InfoBottleneckEnsembleCnnPolicy,
-        "MultiInputPolicy": MultiInputInfoBottleneckEnsemblePolicy,
-        "InfoBottleneckEnsemblePolicy": InfoBottleneckEnsemblePolicy,
-    }
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = POLICY_ALIASES
 
     def __init__(
         self,
