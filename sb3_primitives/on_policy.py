@@ -17,7 +17,13 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer, PrimitivesRolloutBufferSamples
-from sb3_primitives.losses import information_terms, isolated_log_prob, normalize_advantages, reward_share_loss
+from sb3_primitives.losses import (
+    REWARD_SHARE_BASELINES,
+    information_terms,
+    isolated_log_prob,
+    normalize_advantages,
+    reward_share_loss,
+)
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
 
 
@@ -38,6 +44,7 @@ class PrimitivesOnPolicyMixin:
         (the ordinary joint gradient)
     :param reward_share_coef: Weight of the reward-share term ``-sum_t sum_k r_t alpha_k(s_t)`` (information gating
         only): the direct gradient of ``r_k = alpha_k r``
+    :param reward_share_baseline: ``"mean"`` (subtract the batch's mean reward in that term) or ``"none"``
     """
 
     policy: InfoBottleneckEnsemblePolicy
@@ -46,13 +53,18 @@ class PrimitivesOnPolicyMixin:
     _train_batch_size: int | None
     target_kl: float | None
 
-    def _init_primitives(self, beta_ind: float, beta_reg: float, reward_split: bool, reward_share_coef: float) -> None:
+    def _init_primitives(
+        self, beta_ind: float, beta_reg: float, reward_split: bool, reward_share_coef: float, reward_share_baseline: str
+    ) -> None:
         self.beta_ind = _check_coef("beta_ind", beta_ind)
         self.beta_reg = _check_coef("beta_reg", beta_reg)
         self.reward_share_coef = _check_coef("reward_share_coef", reward_share_coef)
         if not isinstance(reward_split, (bool, np.bool_)):
             raise TypeError(f"reward_split must be a bool, got {reward_split!r}")
         self.reward_split = bool(reward_split)
+        if reward_share_baseline not in REWARD_SHARE_BASELINES:
+            raise ValueError(f"reward_share_baseline must be one of {REWARD_SHARE_BASELINES}, got {reward_share_baseline!r}")
+        self.reward_share_baseline = reward_share_baseline
 
     def _setup_model(self) -> None:
         super()._setup_model()  # type: ignore[misc]
@@ -252,7 +264,7 @@ class PrimitivesOnPolicyMixin:
         alpha = outputs.log_alpha.exp()
         info_ind, info_reg = information_terms(outputs.info_costs, alpha)
         if self.policy.gating == "information" and self.reward_share_coef > 0:
-            share_loss = reward_share_loss(outputs.gate_logits, rollout_data.env_rewards)
+            share_loss = reward_share_loss(outputs.gate_logits, rollout_data.env_rewards, self.reward_share_baseline)
         else:
             share_loss = th.zeros((), device=values_k.device)
 

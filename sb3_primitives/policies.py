@@ -108,6 +108,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param share_primitive_trunk: Share one features extractor across all primitives
     :param decoder_net_arch: Hidden layers of each primitive's decoder ``z_k -> action`` (default: linear decoder)
     :param encoder_log_std_init: Initial bias of the encoder's log-std
+    :param encoder_init_gain: Orthogonal gain of the encoder mean layer (with ``ortho_init``); the default 0.01 starts
+        every ``L_k`` near 0, so alpha starts uniform
     """
 
     def __init__(
@@ -137,6 +139,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         share_primitive_trunk: bool = False,
         decoder_net_arch: list[int] | None = None,
         encoder_log_std_init: float = 0.0,
+        encoder_init_gain: float = 0.01,
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = _check_positive_int("n_primitives", n_primitives)
@@ -162,6 +165,11 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         self.share_primitive_trunk = bool(share_primitive_trunk)
         self.decoder_net_arch = _check_arch("decoder_net_arch", decoder_net_arch)
         self.encoder_log_std_init = float(encoder_log_std_init)
+        if isinstance(encoder_init_gain, bool) or not isinstance(encoder_init_gain, (int, float)) or not (
+            math.isfinite(encoder_init_gain) and encoder_init_gain > 0
+        ):
+            raise ValueError(f"encoder_init_gain must be a finite number > 0, got {encoder_init_gain!r}")
+        self.encoder_init_gain = float(encoder_init_gain)
         self._stock_warning_issued = False
         super().__init__(
             observation_space,
@@ -196,6 +204,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 share_primitive_trunk=self.share_primitive_trunk,
                 decoder_net_arch=self.decoder_net_arch,
                 encoder_log_std_init=self.encoder_log_std_init,
+                encoder_init_gain=self.encoder_init_gain,
             )
         )
         return data
@@ -242,7 +251,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 module.reset_parameters(gain)
             for module in [self.pi_net, self.vf_net, self.decoder_net] + ([self.gate_net] if self.gating == "learned" else []):
                 module.reset_parameters(gain)
-            self.encoder_mean.reset_parameters(0.01)  # L_k ~ 0 at init: alpha starts uniform
+            self.encoder_mean.reset_parameters(self.encoder_init_gain)  # small: L_k ~ 0, alpha starts uniform
             self.encoder_log_std.reset_parameters(0.01)
             self.action_net.reset_parameters(0.01)
             self.value_net.reset_parameters(1.0)

@@ -25,6 +25,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3; same grid)
     :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
     :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
+    :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
@@ -62,11 +63,12 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         beta_reg: float = 0.005,
         reward_split: bool = True,
         reward_share_coef: float = 1.0,
+        reward_share_baseline: str = "mean",
         _init_setup_model: bool = True,
     ):
         if use_sde:
             raise ValueError("use_sde=True is not supported by PrimitivesPPO: use use_sde=False")
-        self._init_primitives(beta_ind, beta_reg, reward_split, reward_share_coef)
+        self._init_primitives(beta_ind, beta_reg, reward_split, reward_share_coef, reward_share_baseline)
         super().__init__(
             policy,
             env,

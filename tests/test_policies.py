@@ -23,6 +23,7 @@ from sb3_primitives.losses import (
     isolated_log_prob,
     l_reg_lse_form,
     ppo_surrogate,
+    reward_share_loss,
 )
 
 ACTION_ENVS = {
@@ -123,6 +124,21 @@ def test_l_reg_identity():
     th.testing.assert_close((alpha * info_costs).sum(-1), l_reg_lse_form(info_costs))
 
 
+def test_reward_share_term():
+    """Its gradient raises L_k where the reward is above the baseline; with a constant reward and the mean baseline it
+    is zero, without a baseline it raises every L_k (the unbounded race the baseline prevents)."""
+    info_costs = th.rand(16, 3, requires_grad=True)
+    rewards = th.zeros(16)
+    rewards[:4] = 1.0
+    reward_share_loss(info_costs, rewards).backward()
+    assert (info_costs.grad[:4] < 0).all() and (info_costs.grad[4:] > 0).all()
+    for baseline, expect_zero in (("mean", True), ("none", False)):
+        info_costs.grad = None
+        reward_share_loss(info_costs, th.ones(16), baseline).backward()
+        assert (info_costs.grad.abs().max() < 1e-7) == expect_zero
+        assert expect_zero or (info_costs.grad < 0).all()
+
+
 def test_isolate():
     x = th.randn(3, 4, requires_grad=True)
     m = isolate(x)
@@ -203,6 +219,16 @@ def test_isolated_gradients_without_split_equal_joint(selection: str, gating: st
     for name in per_primitive_parameters(policy):
         if name in joint:
             th.testing.assert_close(iso[name], joint[name], msg=name)
+
+
+def test_encoder_init_gain():
+    """The default small gain starts every L_k near 0 (alpha uniform); a gain of 1 does not."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(64)]))
+    small = make_policy(env, n_primitives=4).primitive_weights(obs)
+    large = make_policy(env, n_primitives=4, encoder_init_gain=1.0).primitive_weights(obs)
+    assert small[0].max() < 0.01 and (small[1] - 0.25).abs().max() < 1e-2
+    assert large[0].mean() > 10 * small[0].mean()
 
 
 def test_information_gating_is_softmax_of_costs():
@@ -316,6 +342,7 @@ def test_extractor_instances_are_independent():
         (dict(temperature=-1.0), "temperature"),
         (dict(temperature=float("nan")), "temperature"),
         (dict(decoder_net_arch=[0]), "decoder_net_arch"),
+        (dict(encoder_init_gain=0.0), "encoder_init_gain"),
     ],
 )
 def test_bad_arguments(kwargs: dict, error: str):
@@ -334,6 +361,8 @@ def test_bad_arguments_algorithm():
         A2C("MlpPolicy", "CartPole-v1", beta_reg=float("inf"))
     with pytest.raises(ValueError, match="reward_share_coef"):
         A2C("MlpPolicy", "CartPole-v1", reward_share_coef=-1)
+    with pytest.raises(ValueError, match="reward_share_baseline"):
+        PPO("MlpPolicy", "CartPole-v1", reward_share_baseline="median")
     with pytest.raises(TypeError, match="reward_split"):
         A2C("MlpPolicy", "CartPole-v1", reward_split="yes")
     with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
