@@ -138,7 +138,7 @@ def _logger_writes_files(logger: Logger) -> bool:
 
 def _is_primitives_model(model: BaseAlgorithm) -> bool:
     policy = getattr(model, "policy", None)
-    return hasattr(policy, "primitive_forward") and hasattr(policy, "n_primitives")
+    return hasattr(policy, "act") and hasattr(policy, "n_primitives")
 
 
 # --- evaluation ----------------------------------------------------------------------------------------------------
@@ -273,7 +273,7 @@ def evaluate_usage(
     Deterministic: ``z = mu``, the most informed primitive (``argmax alpha``) acts with its mode (``model.predict``'s
     rule). Otherwise the encoder noise is sampled and the primitive is selected as in training.
 
-    :param model: A ``sb3_primitives`` model (its policy has ``primitive_forward``)
+    :param model: A ``sb3_primitives`` model (its policy has ``act``)
     :param env: A gymnasium env or a VecEnv (observations as the model sees them)
     :param n_episodes: Number of finished episodes to record, split evenly over the envs of a VecEnv as SB3's
         ``evaluate_policy`` does (so short episodes are not favoured); the steps of unfinished ones are dropped
@@ -308,15 +308,14 @@ def evaluate_usage(
     for _ in range(max_steps):
         obs_t = policy.obs_to_tensor(obs)[0]
         with th.no_grad():
-            noise = None if deterministic else policy.sample_noise(n_envs)
-            outputs = policy.primitive_forward(obs_t, noise, with_values=False)
-            dist = policy.distribution_from_outputs(outputs)
-            actions = dist.get_actions(deterministic=deterministic)
-            chosen = dist.chosen
-            params = dist.gather_primitive(outputs.action_params, chosen)
-            if dist.is_categorical:
+            step = policy.act(obs_t, deterministic=deterministic)
+            chosen = step.chosen
+            params = step.action_params.gather(
+                1, chosen.reshape(-1, 1, 1).expand(-1, 1, step.action_params.shape[-1])
+            ).squeeze(1)
+            if isinstance(env.action_space, spaces.Discrete):
                 params = th.softmax(params, dim=-1)
-        actions_np = actions.cpu().numpy().reshape((n_envs, *env.action_space.shape))
+        actions_np = step.actions.cpu().numpy().reshape((n_envs, *env.action_space.shape))
         flat_obs = _flatten_obs(obs, env.observation_space)
         for i in range(n_envs):
             current[i].append(
@@ -325,8 +324,8 @@ def evaluate_usage(
                     actions=actions_np[i],
                     action_params=params[i].cpu().numpy(),
                     chosen=int(chosen[i]),
-                    alphas=outputs.log_alpha[i].exp().cpu().numpy(),
-                    info_costs=outputs.info_costs[i].cpu().numpy(),
+                    alphas=step.alpha[i].cpu().numpy(),
+                    info_costs=step.info_costs[i].cpu().numpy(),
                     positions=_grid_position(env, i),
                     goals=_goal(env, i, obs),
                 )

@@ -79,8 +79,7 @@ class PrimitiveMixtureDistribution(Distribution):
         self.is_categorical = isinstance(self.base, CategoricalDistribution)
         self.action_shape: tuple[int, ...] = () if isinstance(action_space, spaces.Discrete) else tuple(action_space.shape)
         self.log_alpha: th.Tensor
-        self.chosen: th.Tensor | None = None
-        self.joint = False
+        self.chosen: th.Tensor | None = None  # set once by proba_distribution, never mutated afterwards
         self.n_primitives = 0
         self.batch_size = 0
 
@@ -93,22 +92,20 @@ class PrimitiveMixtureDistribution(Distribution):
         log_alpha: th.Tensor,
         log_std: th.Tensor | None = None,
         chosen: th.Tensor | None = None,
-        joint: bool = False,
     ) -> SelfPrimitiveMixture:
         """
         :param action_params: Decoder outputs ``(batch, K, n_params)`` (logits, or Gaussian means)
         :param log_alpha: Log selection weights ``(batch, K)``
         :param log_std: Gaussian log-std per primitive ``(K, action_dim)`` (Box only)
-        :param chosen: The primitive that acted ``(batch,)``, if known (stored in the rollout)
-        :param joint: In ``sample`` mode with ``chosen``, use the joint log-prob ``log alpha_k + log pi_k(a)``
-            instead of the marginal mixture log-prob
+        :param chosen: The primitive that acted ``(batch,)``, if known (stored in the rollout): the distribution is then
+            the one of the pair (k, a), so ``sample`` mode uses the joint log-prob ``log alpha_k + log pi_k(a)`` and
+            ``argmax`` mode ``log pi_k(a)`` with that k. None: the marginal over k (what SB3's algorithms see)
         :return: self
         """
         batch, n_prim, n_params = action_params.shape
         self.batch_size, self.n_primitives = batch, n_prim
         self.log_alpha = log_alpha
         self.chosen = chosen
-        self.joint = joint
         flat = action_params.reshape(batch * n_prim, n_params)
         if isinstance(self.base, DiagGaussianDistribution):
             assert log_std is not None, "a Box action space needs log_std"
@@ -167,7 +164,7 @@ class PrimitiveMixtureDistribution(Distribution):
         :param chosen: The acting primitive (``(batch,)``), or None for the marginal / recomputed argmax
         :return: log-prob of shape ``(...)``
         """
-        if self.selection == "mixture" or (self.selection == "sample" and not (self.joint and chosen is not None)):
+        if self.selection == "mixture" or (self.selection == "sample" and chosen is None):
             return th.logsumexp(log_alpha + log_pi, dim=-1)
         if chosen is None:  # argmax mode without a stored choice: recompute it
             chosen = log_alpha.argmax(-1)
@@ -191,14 +188,22 @@ class PrimitiveMixtureDistribution(Distribution):
             log_mix = th.logsumexp(self.log_alpha.unsqueeze(-1) + self.logits, dim=1)  # exact: a categorical
             return -(log_mix.exp() * log_mix).sum(-1)
         lower_bound = (alpha * self.primitive_entropy()).sum(-1)
-        if self.selection == "sample" and self.joint and self.chosen is not None:
+        if self.selection == "sample" and self.chosen is not None:
             return lower_bound - (alpha * self.log_alpha).sum(-1)  # H(k, a) = H(alpha) + sum_k alpha_k H(pi_k)
         return lower_bound
 
-    def get_actions(self, deterministic: bool = False) -> th.Tensor:
+    def act(self, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
+        """
+        Select a primitive and let it act (the distribution is not changed).
+
+        :param deterministic: ``argmax alpha`` and the primitive's mode
+        :return: the actions ``(batch, *action_shape)`` and the acting primitive ``(batch,)``
+        """
         chosen = self.select_primitive(deterministic)
-        self.chosen = chosen
-        return self.gather_primitive(self.primitive_actions(deterministic), chosen)
+        return self.gather_primitive(self.primitive_actions(deterministic), chosen), chosen
+
+    def get_actions(self, deterministic: bool = False) -> th.Tensor:
+        return self.act(deterministic)[0]
 
     def sample(self) -> th.Tensor:
         return self.get_actions(deterministic=False)

@@ -4,7 +4,7 @@ The episodes are run by SB3's :func:`~stable_baselines3.common.evaluation.evalua
 ``n_episodes`` evenly over the envs of a ``VecEnv`` (each env gets a target count), so the sample is not biased
 towards short episodes. Success is read from ``info["is_success"]`` at the end of an episode, like SB3's
 ``EvalCallback``; the acting primitive of every counted step is read from the ensemble's distribution
-(``dist.chosen``) to give the share of steps each primitive acted.
+(``policy.predict_primitive``) to give the share of steps each primitive acted.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
@@ -108,23 +107,18 @@ class SuccessResult:
 
 class _ChosenRecorder:
     """
-    A ``PolicyPredictor`` for ``evaluate_policy``: SB3's own ``model.predict`` (clipping, unscaling, vectorisation),
-    plus the acting primitive of each env, read from the ensemble's distribution after the call.
+    A ``PolicyPredictor`` for ``evaluate_policy``: the policy's ``predict_primitive`` (SB3's ``predict`` through the
+    ensemble's one way to act), keeping the acting primitive of each env of the last call.
 
     :param model: A model whose policy is an :class:`InfoBottleneckEnsemblePolicy`
     """
 
     def __init__(self, model: BaseAlgorithm) -> None:
-        self.model = model
         self.policy = model.policy
         self.last_chosen: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
-        actions, state = self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
-        chosen = getattr(self.policy.action_dist, "chosen", None)
-        if chosen is None:  # pragma: no cover - only if the policy API changes
-            raise RuntimeError("the ensemble's distribution did not record the acting primitive (dist.chosen)")
-        self.last_chosen = chosen.detach().cpu().numpy().reshape(-1) if isinstance(chosen, th.Tensor) else np.asarray(chosen)
+        actions, self.last_chosen, _ = self.policy.predict_primitive(observation, deterministic=deterministic)
         return actions, state
 
 

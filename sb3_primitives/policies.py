@@ -44,6 +44,19 @@ class PrimitiveOutputs(NamedTuple):
     values: th.Tensor | None  # (B, K) V_k
 
 
+class PrimitiveAction(NamedTuple):
+    """What the ensemble did on a batch: the one way it acts (``InfoBottleneckEnsemblePolicy.act``)."""
+
+    actions: th.Tensor  # (B, *action_shape), not clipped
+    chosen: th.Tensor  # (B,) the primitive that acted
+    log_prob: th.Tensor  # (B,) log-prob of the action as the update sees it (joint with the choice in sample mode)
+    alpha: th.Tensor  # (B, K) selection weights
+    info_costs: th.Tensor  # (B, K) L_k
+    action_params: th.Tensor  # (B, K, P) decoder outputs (logits, or Gaussian means)
+    noise: th.Tensor | None  # (B, K, d) encoder noise eps; None when deterministic (z = mu)
+    values: th.Tensor | None  # (B, K) V_k, when asked for
+
+
 class RolloutExtras(NamedTuple):
     """What the primitives algorithms store per step beyond SB3's (actions, values, log_probs)."""
 
@@ -165,8 +178,10 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         self.share_primitive_trunk = bool(share_primitive_trunk)
         self.decoder_net_arch = _check_arch("decoder_net_arch", decoder_net_arch)
         self.encoder_log_std_init = float(encoder_log_std_init)
-        if isinstance(encoder_init_gain, bool) or not isinstance(encoder_init_gain, (int, float)) or not (
-            math.isfinite(encoder_init_gain) and encoder_init_gain > 0
+        if (
+            isinstance(encoder_init_gain, bool)
+            or not isinstance(encoder_init_gain, (int, float))
+            or not (math.isfinite(encoder_init_gain) and encoder_init_gain > 0)
         ):
             raise ValueError(f"encoder_init_gain must be a finite number > 0, got {encoder_init_gain!r}")
         self.encoder_init_gain = float(encoder_init_gain)
@@ -309,16 +324,15 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         )
 
     def distribution_from_outputs(
-        self, outputs: PrimitiveOutputs, chosen: th.Tensor | None = None, joint: bool = False
+        self, outputs: PrimitiveOutputs, chosen: th.Tensor | None = None
     ) -> PrimitiveMixtureDistribution:
         """
         :param outputs: The primitives' outputs
-        :param chosen: The acting primitive, if stored
-        :param joint: In ``sample`` mode, use the joint log-prob of (chosen, action)
-        :return: The ensemble's action distribution
+        :param chosen: The acting primitive, if known: the distribution of the pair (k, a) (``sample`` / ``argmax``)
+        :return: A new distribution object (never shared between calls)
         """
-        return self.action_dist.proba_distribution(
-            outputs.action_params, outputs.log_alpha, getattr(self, "log_std", None), chosen=chosen, joint=joint
+        return PrimitiveMixtureDistribution(self.action_space, self.selection).proba_distribution(
+            outputs.action_params, outputs.log_alpha, getattr(self, "log_std", None), chosen=chosen
         )
 
     def sample_noise(self, batch_size: int) -> th.Tensor:
@@ -330,6 +344,35 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             return next(iter(obs.values())).shape[0]
         return obs.shape[0]
 
+    def act(self, obs: PyTorchObs, deterministic: bool = False, with_values: bool = False) -> PrimitiveAction:
+        """
+        The one way the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
+
+        Deterministic: ``z = mu``, the most informed primitive (``argmax alpha``) acts with its mode. Otherwise fresh
+        encoder noise, a primitive selected as in training (mixture / sample / argmax) and a sampled action.
+
+        :param obs: Observation tensor (or dict of tensors), batch first
+        :param deterministic: Noise-free encoder, argmax selection, the acting primitive's mode
+        :param with_values: Also compute ``V_k``
+        :return: actions, acting primitive, log-prob, alpha, information costs, decoder outputs, noise, values
+        """
+        noise = None if deterministic else self.sample_noise(self._batch_size(obs))
+        outputs = self.primitive_forward(obs, noise, with_values=with_values)
+        distribution = self.distribution_from_outputs(outputs)
+        actions, chosen = distribution.act(deterministic)
+        log_prob = self.distribution_from_outputs(outputs, chosen=chosen).log_prob(actions)
+        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        return PrimitiveAction(
+            actions,
+            chosen,
+            log_prob,
+            outputs.log_alpha.exp(),
+            outputs.info_costs,
+            outputs.action_params,
+            noise,
+            outputs.values,
+        )
+
     # --- used by sb3_primitives.PPO / A2C ------------------------------------------------------------------------
     def rollout_step(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor, RolloutExtras]:
         """
@@ -338,17 +381,10 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :param obs: Observation
         :return: actions, total values ``(B, 1)``, log-probs ``(B,)`` and the per-primitive extras
         """
-        noise = self.sample_noise(self._batch_size(obs))
-        outputs = self.primitive_forward(obs, noise)
-        distribution = self.distribution_from_outputs(outputs)
-        actions = distribution.get_actions()
-        chosen = distribution.chosen
-        assert chosen is not None and outputs.values is not None
-        distribution.chosen, distribution.joint = chosen, True
-        log_prob = distribution.log_prob(actions)
-        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
-        extras = RolloutExtras(noise, outputs.log_alpha.exp(), chosen, outputs.values, outputs.info_costs)
-        return actions, outputs.values.sum(-1, keepdim=True), log_prob, extras
+        step = self.act(obs, deterministic=False, with_values=True)
+        assert step.noise is not None and step.values is not None
+        extras = RolloutExtras(step.noise, step.alpha, step.chosen, step.values, step.info_costs)
+        return step.actions, step.values.sum(-1, keepdim=True), step.log_prob, extras
 
     def evaluate_primitives(
         self, obs: PyTorchObs, actions: th.Tensor, noise: th.Tensor, chosen: th.Tensor
@@ -359,7 +395,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :return: the outputs, the distribution and ``log pi_k(a)`` for every primitive ``(B, K)``
         """
         outputs = self.primitive_forward(obs, noise)
-        distribution = self.distribution_from_outputs(outputs, chosen=chosen, joint=True)
+        distribution = self.distribution_from_outputs(outputs, chosen=chosen)
         return outputs, distribution, distribution.primitive_log_prob(actions)
 
     def predict_primitive_values(self, obs: PyTorchObs) -> th.Tensor:
@@ -388,9 +424,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         """SB3's forward (stock algorithms): noise-free encoder, marginal log-prob. :return: actions, values, log-probs"""
         self._warn_stock()
         outputs = self.primitive_forward(obs, None)
-        distribution = self.distribution_from_outputs(outputs)
+        distribution = self.distribution_from_outputs(outputs)  # the marginal (mixture / sample) or recomputed argmax
         actions = distribution.get_actions(deterministic=deterministic)
-        distribution.chosen = None  # the marginal (mixture / sample) or recomputed argmax: what evaluate_actions sees
         log_prob = distribution.log_prob(actions)
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         assert outputs.values is not None
@@ -410,9 +445,34 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         """Deterministic: ``z = mu``, the most informed primitive acts with its mode. Else: noise, selection, sample."""
-        noise = None if deterministic else self.sample_noise(self._batch_size(observation))
-        distribution = self.distribution_from_outputs(self.primitive_forward(observation, noise, with_values=False))
-        return distribution.get_actions(deterministic=deterministic)
+        return self.act(observation, deterministic=deterministic).actions
+
+    def predict_primitive(
+        self, observation: np.ndarray | dict[str, np.ndarray], deterministic: bool = False
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        ``predict`` that also says which primitive acted and with which weights (SB3 2.9.2's ``BasePolicy.predict``
+        line order, through :meth:`act`).
+
+        :param observation: The observation (batched, or one observation)
+        :param deterministic: As in ``predict``
+        :return: the actions (clipped to a Box), the acting primitive ``(n,)`` and alpha ``(n, K)``
+        """
+        # Switch to eval mode (this affects batch norm / dropout)
+        self.set_training_mode(False)
+        obs_tensor, vectorized_env = self.obs_to_tensor(observation)
+        with th.no_grad():
+            step = self.act(obs_tensor, deterministic=deterministic)
+        # Convert to numpy, and reshape to the original action shape
+        actions = step.actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        if isinstance(self.action_space, spaces.Box):
+            # Actions could be on arbitrary scale, so clip the actions to avoid out of bound error
+            actions = np.clip(actions, self.action_space.low, self.action_space.high)
+        chosen, alpha = step.chosen.cpu().numpy().reshape(-1), step.alpha.cpu().numpy()
+        # Remove batch dimension if needed
+        if not vectorized_env:
+            actions = actions.squeeze(axis=0)
+        return actions, chosen, alpha
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """:return: ``V = sum_k V_k``, ``(B, 1)``."""

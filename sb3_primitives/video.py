@@ -19,7 +19,6 @@ from typing import Any
 import gymnasium as gym
 import imageio.v3 as iio
 import numpy as np
-import torch as th
 from gymnasium import spaces
 from PIL import Image, ImageDraw, ImageFont
 from stable_baselines3.common.base_class import BaseAlgorithm
@@ -154,7 +153,7 @@ def record_rollout(
     :return: The recording's per-step data
     """
     policy: Any = getattr(model, "policy", None)
-    if not hasattr(policy, "primitive_forward"):
+    if not hasattr(policy, "predict_primitive"):
         raise TypeError(f"model must have an InfoBottleneckEnsemblePolicy, got {type(policy).__name__}")
     if isinstance(env, VecEnv) or not isinstance(env, gym.Env):
         raise TypeError(f"env must be a gymnasium.Env with render_mode='rgb_array' (not a VecEnv), got {type(env).__name__}")
@@ -173,24 +172,16 @@ def record_rollout(
     episode = 0
     while episode < n_episodes and len(frames) < max_steps:
         frame = env.render()
-        obs_t = policy.obs_to_tensor(obs)[0]
-        with th.no_grad():
-            noise = None if deterministic else policy.sample_noise(1)
-            outputs = policy.primitive_forward(obs_t, noise, with_values=False)
-            dist = policy.distribution_from_outputs(outputs)
-            action = dist.get_actions(deterministic=deterministic)
-        chosen = int(dist.chosen[0])
-        alpha = outputs.log_alpha[0].exp().cpu().numpy()
+        action, chosen_arr, alphas = policy.predict_primitive(obs, deterministic=deterministic)
+        chosen, alpha = int(chosen_arr[0]), alphas[0]
         caption = getattr(env.unwrapped, "mission", None)  # MiniGrid's mission string
         caption = caption if isinstance(caption, str) else None
         frames.append(annotate_frame(frame, alpha, chosen, len(frames), min_height, max_height, caption))
         chosen_list.append(chosen)
         alphas_list.append(alpha)
         episodes.append(episode)
-        action = action.cpu().numpy().reshape(env.action_space.shape)
-        if isinstance(env.action_space, spaces.Box):
-            action = np.clip(action, env.action_space.low, env.action_space.high)
-        elif isinstance(env.action_space, spaces.Discrete):
+        action = action.reshape(env.action_space.shape)
+        if isinstance(env.action_space, spaces.Discrete):
             action = int(action)
         obs, reward, terminated, truncated, _ = env.step(action)
         rewards.append(float(reward))

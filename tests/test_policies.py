@@ -151,13 +151,9 @@ def test_isolate():
 
 def _batch(policy: InfoBottleneckEnsemblePolicy, env: gym.Env, n: int = 32):
     obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(n)]))
-    noise = policy.sample_noise(n)
     with th.no_grad():
-        outputs = policy.primitive_forward(obs, noise)
-        dist = policy.distribution_from_outputs(outputs)
-        actions = dist.get_actions()
-        chosen = dist.chosen
-    return obs, noise, actions, chosen
+        step = policy.act(obs)
+    return obs, step.noise, step.actions, step.chosen
 
 
 @pytest.mark.parametrize("selection", SELECTION_MODES)
@@ -268,7 +264,6 @@ def test_distribution_log_prob_matches_sampling(action_kind: str, selection: str
     assert th.isfinite(log_prob).all() and th.isfinite(entropy).all()
     if action_kind == "discrete":
         n = env.action_space.n
-        dist.chosen = None
         total = sum(dist.log_prob(th.full((5,), a)).exp() for a in range(n))
         if selection != "argmax":
             th.testing.assert_close(total, th.ones(5))
