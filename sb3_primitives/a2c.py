@@ -103,7 +103,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         return None
 
     def _policy_loss(
-        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None
+        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None = None
     ) -> tuple[th.Tensor, th.Tensor | None]:
         return a2c_surrogate(log_prob_k, advantages_k), None
 

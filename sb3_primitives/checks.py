@@ -10,14 +10,17 @@ names the argument, what is allowed and what was given.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
 
 class OptionError(ValueError, TypeError):
     """A refused option (``ValueError`` and ``TypeError``); the message names the argument and what is allowed."""
+
+
+T = TypeVar("T")
 
 
 def _range_text(minimum: float | None, maximum: float | None, min_inclusive: bool, max_inclusive: bool) -> str:
@@ -147,4 +150,34 @@ def check_indices(name: str, value: Any, n: int, allow_repeats: bool = False) ->
     return indices
 
 
-__all__ = ["OptionError", "check_bool", "check_choice", "check_float", "check_indices", "check_int", "check_int_list"]
+def check_optional(check: Callable[..., T], name: str, value: Any, *args: Any, **kwargs: Any) -> T | None:
+    """
+    None, or a value that ``check`` accepts: ``check_optional(check_int, "seed", seed, minimum=0)``.
+
+    :param check: One of the ``check_*`` functions
+    :param name: The argument's name
+    :param value: The value (None passes)
+    :param args: More arguments of ``check``
+    :param kwargs: Keyword arguments of ``check``
+    :return: None, or what ``check`` returns
+    """
+    if value is None:
+        return None
+    try:
+        return check(name, value, *args, **kwargs)
+    except OptionError as error:
+        prefix = f"{name} must be "
+        message = str(error)
+        raise OptionError(message.replace(prefix, prefix + "None or ", 1) if message.startswith(prefix) else message) from None
+
+
+__all__ = [
+    "OptionError",
+    "check_bool",
+    "check_choice",
+    "check_float",
+    "check_indices",
+    "check_int",
+    "check_int_list",
+    "check_optional",
+]

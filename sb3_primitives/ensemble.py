@@ -8,6 +8,7 @@ there is no Python loop over primitives on the forward path. The internal layout
 import copy
 import warnings
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch as th
@@ -141,11 +142,11 @@ class StackedExtractor(nn.Module):
     def forward(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
         """
         :param obs: Preprocessed observation (tensor or dict of tensors), batch first
-        :return: Features of shape ``(n, batch, features_dim)``
+        :return: Features of shape ``(n, batch, features_dim)``, or ``(batch, features_dim)`` for a stateless extractor
+            (one evaluation shared by all instances)
         """
         if self.stateless:
-            features = self.template(obs)
-            return features.unsqueeze(0).expand(self.n, *features.shape)
+            return self.template(obs)  # (batch, features_dim): the same for every instance
         params, buffers = self.stacked_state()
         if self._use_vmap:
             try:
@@ -165,6 +166,12 @@ class StackedExtractor(nn.Module):
         ]
         return th.stack(outs)
 
+    def train(self, mode: bool = True) -> "StackedExtractor":
+        """Training / evaluation mode, also for the template that runs every instance (Dropout, BatchNorm)."""
+        super().train(mode)
+        self.template.train(mode)
+        return self
+
     def reset_parameters(self, gain: float | None) -> None:
         """Orthogonal initialisation (SB3's ``init_weights``) of every Linear / Conv2d weight slice."""
         if gain is None:
@@ -183,6 +190,245 @@ class StackedExtractor(nn.Module):
         return f"n={self.n}, template={type(self.template).__name__}, stateless={self.stateless}"
 
 
-def orthogonal_gains() -> dict[str, float]:
-    """SB3's gains for ``ortho_init`` (from openai/baselines): hidden sqrt(2), action 0.01, value 1."""
-    return {"hidden": float(np.sqrt(2)), "action": 0.01, "value": 1.0}
+ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX = -10.0, 2.0
+GATING_MODES = ("information", "learned")
+PRIMITIVE_ROLES = ("primitive", "decoder", "value", "gate")
+
+
+class PrimitiveAxis(NamedTuple):
+    """
+    Where the primitives sit in a stacked tensor (``PrimitiveEnsemble.primitive_axes``).
+
+    Along axis ``dim`` the tensor has ``groups * K`` entries; primitive k of group g is at ``g * K + k`` (two groups:
+    the policy and the value copies of a fused trunk or of unshared extractors). ``role`` says what transfer does
+    with the slice: ``"primitive"`` (copied, frozen with the primitive), ``"decoder"`` (the same, and re-initialised
+    when the action space changes), ``"value"`` (the same, and rescaled when a primitive is copied so that
+    ``V = sum_k V_k`` is kept) and ``"gate"`` (the learned gate's output for primitive k: copied, never frozen).
+    """
+
+    dim: int
+    groups: int = 1
+    role: str = "primitive"
+
+
+class PrimitiveOutputs(NamedTuple):
+    """Everything the K primitives compute for a batch (shapes use B = batch, K = primitives, d = latent_dim)."""
+
+    mean: th.Tensor  # (B, K, d) encoder mean
+    log_std: th.Tensor  # (B, K, d) encoder log-std (clamped)
+    z: th.Tensor  # (B, K, d) encoder sample (z = mean when no noise)
+    info_costs: th.Tensor  # (B, K) L_k = KL(p_enc(z_k | s) || N(0, I))
+    gate_logits: th.Tensor  # (B, K) L / tau (information gating) or the gate network's logits / tau (learned)
+    log_alpha: th.Tensor  # (B, K) log softmax(gate_logits)
+    action_params: th.Tensor  # (B, K, P) decoder outputs
+    values: th.Tensor | None  # (B, K) V_k
+
+
+def gaussian_kl(mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
+    """KL(N(mean, exp(log_std)^2) || N(0, I)) summed over the last axis (paper eq. 1)."""
+    return 0.5 * (mean.square() + th.exp(2 * log_std) - 1.0 - 2 * log_std).sum(-1)
+
+
+class PrimitiveEnsemble(nn.Module):
+    """
+    The K primitives as one model (paper §3.1-3.2): per primitive a features extractor, a policy trunk, a Gaussian
+    encoder ``N(mu_k, sigma_k^2)``, a decoder ``z_k -> action parameters`` and a value trunk and head; and, with
+    ``gating="learned"``, a gate network. Every tensor stacks the primitives on its first axis and ``forward`` runs
+    them all at once; :meth:`primitive_axes` declares, for every parameter and buffer, where its primitives are.
+
+    Layout for speed: the policy and value trunks are one ``2K``-stacked MLP when their architectures are equal
+    (rows ``[0, K)`` policy, ``[K, 2K)`` value), the encoder mean and log-std are one layer (``2d`` outputs), and the
+    internal layout is ``(K, B, ...)``; the outputs are ``(B, K, ...)`` views.
+
+    :param make_extractor: Builds one features-extractor instance
+    :param n_primitives: K
+    :param latent_dim: d, the size of each ``z_k``
+    :param n_action_params: Decoder outputs per primitive (logits, or Gaussian means)
+    :param gaussian_actions: Whether actions are a diagonal Gaussian (adds a state-independent ``log_std`` per primitive)
+    :param pi_arch: Hidden layers of each policy trunk
+    :param vf_arch: Hidden layers of each value trunk
+    :param activation_fn: Activation class
+    :param share_features_extractor: A primitive's policy and value trunks read one extractor (else two)
+    :param share_primitive_trunk: One extractor for all primitives
+    :param decoder_arch: Hidden layers of each decoder
+    :param gating: ``"information"`` (alpha = softmax(L / tau), paper eq. 2) or ``"learned"`` (a gate network)
+    :param temperature: tau
+    :param ortho_init: SB3's orthogonal initialisation (gains sqrt(2), action 0.01, value 1)
+    :param log_std_init: Initial Gaussian action log-std
+    :param encoder_log_std_init: Initial bias of the encoder log-std
+    :param encoder_init_gain: Orthogonal gain of the encoder mean
+    """
+
+    def __init__(
+        self,
+        make_extractor: Callable[[], nn.Module],
+        n_primitives: int,
+        latent_dim: int,
+        n_action_params: int,
+        gaussian_actions: bool,
+        pi_arch: list[int],
+        vf_arch: list[int],
+        activation_fn: type[nn.Module],
+        share_features_extractor: bool = True,
+        share_primitive_trunk: bool = False,
+        decoder_arch: list[int] | None = None,
+        gating: str = "information",
+        temperature: float = 1.0,
+        ortho_init: bool = True,
+        log_std_init: float = 0.0,
+        encoder_log_std_init: float = 0.0,
+        encoder_init_gain: float = 0.01,
+    ) -> None:
+        super().__init__()
+        k, d = n_primitives, latent_dim
+        self.n_primitives, self.latent_dim = k, d
+        self.share_features_extractor = share_features_extractor
+        self.share_primitive_trunk = share_primitive_trunk
+        self.gating, self.temperature = gating, float(temperature)
+        self._axes: dict[str, PrimitiveAxis | None] = {}
+        # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a
+        # shared trunk (then it belongs to no primitive).
+        self.n_trunks = 1 if share_primitive_trunk else k
+        self.n_copies = 1 if share_features_extractor else 2
+        self.extractor = self._add(
+            "extractor",
+            StackedExtractor(make_extractor, self.n_trunks * self.n_copies),
+            None if share_primitive_trunk else PrimitiveAxis(0, self.n_copies),
+        )
+        self.features_dim: int = self.extractor.features_dim
+        self.fused_trunks = pi_arch == vf_arch
+        if self.fused_trunks:
+            self.trunk = self._add("trunk", BatchedMLP(2 * k, self.features_dim, pi_arch, activation_fn), PrimitiveAxis(0, 2))
+            pi_out = vf_out = self.trunk.out_features
+        else:
+            self.pi_net = self._add("pi_net", BatchedMLP(k, self.features_dim, pi_arch, activation_fn), PrimitiveAxis(0))
+            self.vf_net = self._add("vf_net", BatchedMLP(k, self.features_dim, vf_arch, activation_fn), PrimitiveAxis(0))
+            pi_out, vf_out = self.pi_net.out_features, self.vf_net.out_features
+        self.encoder = self._add("encoder", BatchedLinear(k, pi_out, 2 * d), PrimitiveAxis(0))  # [mean, log-std]
+        decoder = PrimitiveAxis(0, role="decoder")
+        self.decoder_net = self._add("decoder_net", BatchedMLP(k, d, decoder_arch or [], activation_fn), decoder)
+        self.action_net = self._add("action_net", BatchedLinear(k, self.decoder_net.out_features, n_action_params), decoder)
+        self.value_net = self._add("value_net", BatchedLinear(k, vf_out, 1), PrimitiveAxis(0, role="value"))
+        if gaussian_actions:
+            self.log_std = nn.Parameter(th.full((k, n_action_params), float(log_std_init)))
+            self._axes["log_std"] = decoder
+        if gating == "learned":  # the paper's "explicit high-level policy" baseline: a gate that belongs to no primitive
+            self.gate_extractor = self._add("gate_extractor", StackedExtractor(make_extractor, 1), None)
+            self.gate_net = self._add("gate_net", BatchedMLP(1, self.features_dim, pi_arch, activation_fn), None)
+            self.gate_head = BatchedLinear(1, self.gate_net.out_features, k)
+            self._axes["gate_head.weight"] = PrimitiveAxis(2, role="gate")
+            self._axes["gate_head.bias"] = PrimitiveAxis(1, role="gate")
+        self.reset_parameters(ortho_init, encoder_log_std_init, encoder_init_gain)
+
+    def _add(self, name: str, module: nn.Module, axis: PrimitiveAxis | None) -> Any:
+        self._axes[name] = axis
+        return module
+
+    def reset_parameters(self, ortho_init: bool, encoder_log_std_init: float, encoder_init_gain: float) -> None:
+        """SB3's initialisation (orthogonal gains sqrt(2) hidden, 0.01 action, 1 value) and the encoder's."""
+        d = self.latent_dim
+        if ortho_init:
+            gain = float(np.sqrt(2))
+            hidden: list[Any] = [self.extractor, self.decoder_net]
+            hidden += [self.trunk] if self.fused_trunks else [self.pi_net, self.vf_net]
+            if self.gating == "learned":
+                hidden += [self.gate_extractor, self.gate_net]
+            for module in hidden:
+                module.reset_parameters(gain)
+            with th.no_grad():
+                for k in range(self.n_primitives):  # construction time only
+                    nn.init.orthogonal_(self.encoder.weight[k, :, :d].T, gain=encoder_init_gain)  # small: L_k ~ 0
+                    nn.init.orthogonal_(self.encoder.weight[k, :, d:].T, gain=0.01)
+                self.encoder.bias.zero_()
+            self.action_net.reset_parameters(0.01)
+            self.value_net.reset_parameters(1.0)
+            if self.gating == "learned":
+                self.gate_head.reset_parameters(0.01)
+        with th.no_grad():
+            self.encoder.bias[:, d:].fill_(encoder_log_std_init)
+
+    def primitive_axes(self) -> dict[str, PrimitiveAxis | None]:
+        """
+        :return: for every parameter and buffer (``state_dict`` keys), its :class:`PrimitiveAxis`, or None when it
+            belongs to no primitive (a shared extractor, the learned gate's trunk)
+        :raises RuntimeError: if a parameter or buffer was never declared (a module added without a declaration)
+        """
+        axes = {}
+        for key in self.state_dict():
+            owner = max((name for name in self._axes if key == name or key.startswith(name + ".")), key=len, default=None)
+            if owner is None:
+                raise RuntimeError(f"PrimitiveEnsemble: {key!r} has no declared primitive axis (declare it in __init__)")
+            axes[key] = self._axes[owner]
+        return axes
+
+    # --- forward --------------------------------------------------------------------------------------------------
+    def _trunks(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """:return: the policy and value trunks' outputs, each ``(K, B, H)``."""
+        k = self.n_primitives
+        if features.dim() == 3 and self.n_copies == 2 and features.shape[0] == 2:  # one shared trunk, pi and vf copies
+            features = features.repeat_interleave(k, dim=0)  # (2K, B, F)
+        elif features.dim() == 3 and features.shape[0] == 1:
+            features = features[0]  # one shared trunk: (B, F) broadcast to every primitive
+        if self.fused_trunks:
+            if features.dim() == 3 and features.shape[0] == k:  # one extractor per primitive, shared by pi and vf
+                features = features.repeat(2, 1, 1)
+            latent = self.trunk(features)
+            if latent.shape[0] == 1:  # no hidden layer, 2-D input: one (B, F) for all
+                latent = latent.expand(2 * k, -1, -1)
+            return latent[:k], latent[k:]
+        pi_in = vf_in = features
+        if features.dim() == 3 and features.shape[0] == 2 * k:
+            pi_in, vf_in = features[:k], features[k:]
+        pi, vf = self.pi_net(pi_in), self.vf_net(vf_in)
+        return pi.expand(k, -1, -1), vf.expand(k, -1, -1)
+
+    def forward(
+        self, obs: th.Tensor | dict[str, th.Tensor], noise: th.Tensor | None = None, with_values: bool = True
+    ) -> PrimitiveOutputs:
+        """
+        Run all K primitives on a preprocessed batch.
+
+        :param obs: Preprocessed observation (tensor or dict of tensors), batch first
+        :param noise: Encoder noise ``eps`` ``(B, K, d)``; None for the noise-free encoder ``z = mu``
+        :param with_values: Also compute the value heads
+        :return: The primitives' outputs
+        """
+        d = self.latent_dim
+        latent_pi, latent_vf = self._trunks(self.extractor(obs))
+        encoded = self.encoder(latent_pi)  # (K, B, 2d)
+        mean = encoded[..., :d]
+        log_std = encoded[..., d:].clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
+        z = mean if noise is None else mean + th.exp(log_std) * noise.transpose(0, 1)  # reparameterised sample
+        info_costs = gaussian_kl(mean, log_std).T  # (B, K), paper eq. 1
+        if self.gating == "information":
+            gate_logits = info_costs if self.temperature == 1.0 else info_costs / self.temperature  # paper eq. 2
+        else:
+            gate_features = self.gate_extractor(obs)
+            gate_logits = self.gate_head(self.gate_net(gate_features if gate_features.dim() == 2 else gate_features[0]))[0]
+            gate_logits = gate_logits / self.temperature
+        action_params = self.action_net(self.decoder_net(z)).transpose(0, 1)  # (B, K, P)
+        values = self.value_net(latent_vf)[..., 0].T if with_values else None  # (B, K)
+        return PrimitiveOutputs(
+            mean.transpose(0, 1),
+            log_std.transpose(0, 1),
+            z.transpose(0, 1),
+            info_costs,
+            gate_logits,
+            th.log_softmax(gate_logits, dim=-1),
+            action_params,
+            values,
+        )
+
+    def values(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """:return: ``V_k(s)`` of every primitive, ``(B, K)`` (only the value path runs)."""
+        features = self.extractor(obs)
+        if self.fused_trunks:
+            return self.value_net(self._trunks(features)[1])[..., 0].T
+        k = self.n_primitives
+        if features.dim() == 3 and features.shape[0] == 2 * k:
+            features = features[k:]
+        elif features.dim() == 3 and self.n_copies == 2:  # shared trunk: (2, B, F)
+            features = features[1]
+        elif features.dim() == 3 and features.shape[0] == 1:
+            features = features[0]
+        return self.value_net(self.vf_net(features).expand(k, -1, -1))[..., 0].T

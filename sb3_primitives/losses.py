@@ -1,6 +1,26 @@
-"""The terms of the competitive update, shared by PrimitivesPPO and PrimitivesA2C (DESIGN.md §2)."""
+"""The competitive update of one minibatch, every term in one place (paper eq. 5; DESIGN.md §2 of the project notes).
+
+:func:`primitive_losses` builds the loss that PrimitivesPPO and PrimitivesA2C minimise; they differ only in the
+surrogate they pass in (PPO's clipped ratio, A2C's log-prob). Per primitive k (paper eq. 5)::
+
+    J_k = E[r_k] - beta_ind L_k - beta_reg L_reg,   r_k = alpha_k r,   L_reg = sum_j alpha_j L_j
+
+and the minimised loss is::
+
+    loss = sum_k surrogate_k(A_k)                  E[r_k] through pi (k-isolated log-prob, own advantage A_k)
+         + reward_share_coef * share_loss          E[r_k] through alpha_k (the reward split's direct gradient)
+         + vf_coef * sum_k (V_k - R_k)^2           K value heads on their reward shares
+         + ent_coef * (-H(pi))
+         + beta_ind * mean_B sum_k L_k
+         + beta_reg * mean_B L_reg
+"""
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import torch as th
+from gymnasium import spaces
+from torch.nn import functional as F
 
 from sb3_primitives.distributions import PrimitiveMixtureDistribution
 
@@ -76,7 +96,9 @@ def l_reg_lse_form(info_costs: th.Tensor) -> th.Tensor:
 REWARD_SHARE_BASELINES = ("mean", "none")
 
 
-def reward_share_loss(gate_logits: th.Tensor, env_rewards: th.Tensor, baseline: str = "mean") -> th.Tensor:
+def reward_share_loss(
+    gate_logits: th.Tensor, env_rewards: th.Tensor, baseline: str = "mean", log_alpha_rows: th.Tensor | None = None
+) -> th.Tensor:
     """
     ``-mean_t sum_k (r_t - b) alpha_k(s_t)`` with k-isolated alpha: the direct gradient of the reward share
     ``r_k = alpha_k r`` (§3.2). A primitive that requests more information where more reward comes gets more of it.
@@ -87,9 +109,12 @@ def reward_share_loss(gate_logits: th.Tensor, env_rewards: th.Tensor, baseline: 
     :param gate_logits: ``L / tau`` ``(B, K)``
     :param env_rewards: Environment rewards ``(B,)``
     :param baseline: ``"mean"`` or ``"none"``
+    :param log_alpha_rows: ``isolated_log_alpha(gate_logits, "information")`` if already computed
     :return: scalar loss
     """
-    own_alpha = isolated_log_alpha(gate_logits, "information").exp().diagonal(dim1=1, dim2=2)  # (B, K)
+    if log_alpha_rows is None:
+        log_alpha_rows = isolated_log_alpha(gate_logits, "information")
+    own_alpha = log_alpha_rows.diagonal(dim1=1, dim2=2).exp()  # (B, K): alpha_k, differentiable through L_k only
     rewards = env_rewards - env_rewards.mean() if baseline == "mean" else env_rewards
     return -(own_alpha * rewards.unsqueeze(-1)).sum(-1).mean()
 
@@ -133,3 +158,105 @@ def normalize_advantages(advantages_k: th.Tensor) -> th.Tensor:
     """
     total = advantages_k.sum(-1)
     return (advantages_k - advantages_k.mean(0, keepdim=True)) / (total.std() + 1e-8)
+
+
+class LossCoefficients(NamedTuple):
+    """The weights of paper eq. 5's terms and SB3's, and the choices that shape the update."""
+
+    ent_coef: float
+    vf_coef: float
+    beta_ind: float
+    beta_reg: float
+    reward_share_coef: float
+    reward_share_baseline: str = "mean"
+    reward_split: bool = True
+    normalize_advantage: bool = True
+
+
+Surrogate = Callable[[th.Tensor, th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor | None]]
+
+
+def primitive_losses(
+    policy: Any,
+    rollout_data: Any,
+    surrogate: Surrogate,
+    coefs: LossCoefficients,
+    clip_range_vf: float | None = None,
+) -> dict[str, th.Tensor]:
+    """
+    Every term of one minibatch (module docstring): stored noise (``z = mu_new + sigma_new * eps_old``), the isolated
+    competitive surrogate, the K value heads, the entropy, the information terms and the reward-share term.
+
+    :param policy: An ``InfoBottleneckEnsemblePolicy``
+    :param rollout_data: ``PrimitivesRolloutBufferSamples``
+    :param surrogate: ``(log_prob_k (B, K'), old_log_prob (B,), advantages_k (B, K')) -> (loss, ratio or None)``
+    :param coefs: Term weights and update choices
+    :param clip_range_vf: PPO's value clipping (per head), or None
+    :return: ``loss`` (the weighted sum) and each term by name, plus ``log_prob`` (detached) and ``ratio``
+    """
+    actions = rollout_data.actions
+    if isinstance(policy.action_space, spaces.Discrete):
+        # Convert discrete action from float to long
+        actions = actions.long().flatten()
+    outputs, distribution, log_pi = policy.evaluate_primitives(
+        rollout_data.observations, actions, rollout_data.noise, rollout_data.chosen
+    )
+    values_k = outputs.values
+    # Normalize advantage: one shared scale (DESIGN.md §2)
+    advantages_k = rollout_data.advantages_k
+    if coefs.normalize_advantage and len(advantages_k) > 1:
+        advantages_k = normalize_advantages(advantages_k)
+
+    # E[r_k] through pi: primitive k's log-prob with every other primitive detached, its own advantage
+    information_gate = policy.gating == "information"
+    log_alpha_rows = isolated_log_alpha(outputs.gate_logits, policy.gating) if coefs.reward_split or information_gate else None
+    if coefs.reward_split:
+        assert log_alpha_rows is not None
+        log_prob_k = distribution.combine_log_prob(log_alpha_rows, isolate(log_pi), rollout_data.chosen)
+        log_prob = log_prob_k[:, 0].detach()  # every column has the joint log-prob's value
+    else:
+        log_prob_k = distribution.combine_log_prob(outputs.log_alpha, log_pi, rollout_data.chosen).unsqueeze(-1)
+        advantages_k = advantages_k.sum(-1, keepdim=True)
+        log_prob = log_prob_k[:, 0].detach()
+    policy_loss, ratio = surrogate(log_prob_k, rollout_data.old_log_prob, advantages_k)
+
+    if clip_range_vf is None:
+        # No clipping
+        values_pred = values_k
+    else:
+        # Clip the difference between old and new value, per head
+        values_pred = rollout_data.old_values_k + th.clamp(values_k - rollout_data.old_values_k, -clip_range_vf, clip_range_vf)
+    # Value loss using the TD(gae_lambda) target of each primitive's share, summed over the K heads
+    value_loss = F.mse_loss(rollout_data.returns_k, values_pred, reduction="none").sum(-1).mean()
+
+    entropy_loss = -th.mean(distribution.entropy())
+
+    # Paper eq. 5's information terms
+    info_ind, info_reg = information_terms(outputs.info_costs, outputs.log_alpha.exp())
+    # E[r_k] through alpha_k: the direct gradient of the reward split (information gating only)
+    if information_gate and coefs.reward_share_coef > 0:
+        share_loss = reward_share_loss(
+            outputs.gate_logits, rollout_data.env_rewards, coefs.reward_share_baseline, log_alpha_rows
+        )
+    else:
+        share_loss = th.zeros((), device=log_prob.device)
+
+    loss = (
+        policy_loss
+        + coefs.ent_coef * entropy_loss
+        + coefs.vf_coef * value_loss
+        + coefs.beta_ind * info_ind
+        + coefs.beta_reg * info_reg
+        + coefs.reward_share_coef * share_loss
+    )
+    return dict(
+        loss=loss,
+        policy_loss=policy_loss,
+        value_loss=value_loss,
+        entropy_loss=entropy_loss,
+        info_ind=info_ind,
+        l_reg=info_reg,
+        reward_share_loss=share_loss,
+        log_prob=log_prob,
+        ratio=ratio if ratio is not None else th.ones_like(log_prob),
+    )

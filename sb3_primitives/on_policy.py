@@ -5,6 +5,9 @@
 The two algorithms differ only in ``_policy_loss`` (the surrogate) and in how many epochs / minibatches they run.
 """
 
+import math
+import warnings
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -12,30 +15,46 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
-from torch.nn import functional as F
 
-from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer, PrimitivesRolloutBufferSamples
-from sb3_primitives.losses import (
-    REWARD_SHARE_BASELINES,
-    information_terms,
-    isolated_log_prob,
-    normalize_advantages,
-    reward_share_loss,
-)
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.checks import check_bool, check_choice, check_float
+from sb3_primitives.losses import REWARD_SHARE_BASELINES, LossCoefficients, primitive_losses
+from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
+
+# The SB3 code reproduced here (and in policies.predict_primitive) follows this version; tests/test_compat.py fails
+# when the installed SB3's copies differ from it (hashes of inspect.getsource).
+SB3_VERSION = "2.9.2"
+SB3_SOURCE_HASHES = {
+    "OnPolicyAlgorithm.collect_rollouts": "07f9eed35d9d7392",
+    "PPO.train": "7c8d09940123242f",
+    "A2C.train": "298ebd063ccbd989",
+    "BasePolicy.predict": "47903eef7db6a63f",
+}
+_LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_loss")
 
 
-def _check_coef(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
+def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
+    """Fail fast on a NaN / inf observation (float arrays only; a Dict is checked key by key)."""
+    arrays = obs.items() if isinstance(obs, dict) else [(None, obs)]
+    for key, array in arrays:
+        array = np.asarray(array)
+        if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
+            envs = np.flatnonzero(~np.isfinite(array.reshape(array.shape[0], -1)).all(axis=1)).tolist()
+            name = f"observation {key!r}" if key is not None else "observation"
+            raise ValueError(
+                f"the environment returned a non-finite {name} (NaN / inf) {what} at rollout step {n_step}, env index "
+                f"{envs}: the primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
+            )
 
 
-class PrimitivesOnPolicyMixin:
+class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     """
-    The competitive information-bottleneck update (DESIGN.md §2), mixed into SB3's PPO / A2C.
+    The competitive information-bottleneck update (DESIGN.md §2), mixed into SB3's PPO / A2C (put it first in the
+    bases: ``class PrimitivesPPO(PrimitivesOnPolicyMixin, PPO)``).
 
     :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5)
     :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3)
@@ -49,25 +68,28 @@ class PrimitivesOnPolicyMixin:
 
     policy: InfoBottleneckEnsemblePolicy
     rollout_buffer: PrimitivesRolloutBuffer
-    _n_train_epochs: int
-    _train_batch_size: int | None
-    target_kl: float | None
+    target_kl: float | None = None
+    normalize_advantage: bool = True
 
     def _init_primitives(
         self, beta_ind: float, beta_reg: float, reward_split: bool, reward_share_coef: float, reward_share_baseline: str
     ) -> None:
-        self.beta_ind = _check_coef("beta_ind", beta_ind)
-        self.beta_reg = _check_coef("beta_reg", beta_reg)
-        self.reward_share_coef = _check_coef("reward_share_coef", reward_share_coef)
-        if not isinstance(reward_split, (bool, np.bool_)):
-            raise TypeError(f"reward_split must be a bool, got {reward_split!r}")
-        self.reward_split = bool(reward_split)
-        if reward_share_baseline not in REWARD_SHARE_BASELINES:
-            raise ValueError(f"reward_share_baseline must be one of {REWARD_SHARE_BASELINES}, got {reward_share_baseline!r}")
-        self.reward_share_baseline = reward_share_baseline
+        self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
+        self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
+        self.reward_share_coef = check_float("reward_share_coef", reward_share_coef, minimum=0.0)
+        self.reward_split = check_bool("reward_split", reward_split)
+        self.reward_share_baseline = check_choice("reward_share_baseline", reward_share_baseline, REWARD_SHARE_BASELINES)
+
+    @property
+    def _n_train_epochs(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def _train_batch_size(self) -> int | None:
+        raise NotImplementedError
 
     def _setup_model(self) -> None:
-        super()._setup_model()  # type: ignore[misc]
+        super()._setup_model()
         if not isinstance(self.policy, InfoBottleneckEnsemblePolicy):
             raise TypeError(
                 f"{type(self).__name__} needs an InfoBottleneckEnsemblePolicy (or 'MlpPolicy' / 'CnnPolicy' / "
@@ -75,9 +97,9 @@ class PrimitivesOnPolicyMixin:
             )
         self.policy._stock_warning_issued = True  # this algorithm never calls the stock entry points
         # primitives: replace SB3's buffer by one with the per-primitive fields (K is known once the policy exists).
-        buffer_class = self.rollout_buffer_class  # type: ignore[has-type]
+        buffer_class = self.rollout_buffer_class
         if buffer_class in (None, RolloutBuffer, DictRolloutBuffer):
-            is_dict = isinstance(self.observation_space, spaces.Dict)  # type: ignore[attr-defined]
+            is_dict = isinstance(self.observation_space, spaces.Dict)
             buffer_class = PrimitivesDictRolloutBuffer if is_dict else PrimitivesRolloutBuffer
         elif not issubclass(buffer_class, (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer)):
             raise TypeError(
@@ -86,17 +108,35 @@ class PrimitivesOnPolicyMixin:
             )
         self.rollout_buffer_class = buffer_class
         self.rollout_buffer = buffer_class(
-            self.n_steps,  # type: ignore[attr-defined]
-            self.observation_space,  # type: ignore[attr-defined]
-            self.action_space,  # type: ignore[attr-defined]
-            device=self.device,  # type: ignore[attr-defined]
-            gamma=self.gamma,  # type: ignore[attr-defined]
-            gae_lambda=self.gae_lambda,  # type: ignore[attr-defined]
-            n_envs=self.n_envs,  # type: ignore[attr-defined]
+            self.n_steps,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
             n_primitives=self.policy.n_primitives,
             latent_dim=self.policy.latent_dim,
-            **self.rollout_buffer_kwargs,  # type: ignore[attr-defined]
+            **self.rollout_buffer_kwargs,
         )
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
+        """
+        SB3's ``set_parameters``; parameters saved by sb3-primitives 0.1.0 are converted by the policy, and their
+        optimizer state (for the old parameter layout) is replaced by a fresh one, with a warning.
+        """
+        if not isinstance(load_path_or_dict, dict):
+            _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
+        params = dict(load_path_or_dict)
+        if "policy" in params and is_v0_1_0_state_dict(params["policy"]) and "policy.optimizer" in params:
+            warnings.warn(
+                "the optimizer state saved by sb3-primitives 0.1.0 does not fit the new parameter layout: the "
+                "optimizer starts afresh (new moment estimates)",
+                UserWarning,
+                stacklevel=2,
+            )
+            params["policy.optimizer"] = self.policy.optimizer.state_dict()
+        super().set_parameters(params, exact_match=exact_match, device=device)
 
     def collect_rollouts(
         self,
@@ -122,18 +162,25 @@ class PrimitivesOnPolicyMixin:
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 # Convert to pytorch tensor or to TensorDict
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[has-type, attr-defined]
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 actions, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
             actions = actions.cpu().numpy()
 
             # Rescale and perform action
             clipped_actions = actions
 
-            if isinstance(self.action_space, spaces.Box):  # type: ignore[attr-defined]
+            if isinstance(self.action_space, spaces.Box):
                 # Clip the actions to avoid out of bound error as we are sampling from an unbounded Gaussian
-                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)  # type: ignore[attr-defined]
+                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
             new_obs, rewards, dones, infos = env.step(clipped_actions)
+            # primitives: fail fast on non-finite observations / rewards (one NaN would poison every parameter)
+            _check_finite_obs(new_obs, "after a step", n_steps)
+            if not np.isfinite(rewards).all():
+                raise ValueError(
+                    f"the environment returned a non-finite reward {rewards.tolist()} at rollout step {n_steps}: the "
+                    "primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
+                )
 
             self.num_timesteps += env.num_envs
 
@@ -142,10 +189,10 @@ class PrimitivesOnPolicyMixin:
             if not callback.on_step():
                 return False
 
-            self._update_info_buffer(infos, dones)  # type: ignore[attr-defined]
+            self._update_info_buffer(infos, dones)
             n_steps += 1
 
-            if isinstance(self.action_space, spaces.Discrete):  # type: ignore[attr-defined]
+            if isinstance(self.action_space, spaces.Discrete):
                 # Reshape in case of discrete action
                 actions = actions.reshape(-1, 1)
 
@@ -163,17 +210,17 @@ class PrimitivesOnPolicyMixin:
                     terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
                     with th.no_grad():
                         terminal_values = self.policy.predict_primitive_values(terminal_obs)[0].cpu().numpy()
-                    rewards_k[idx] += self.gamma * terminal_values  # type: ignore[attr-defined]
-                    rewards[idx] += self.gamma * terminal_values.sum()  # type: ignore[attr-defined]
+                    rewards_k[idx] += self.gamma * terminal_values
+                    rewards[idx] += self.gamma * terminal_values.sum()
 
             rollout_buffer.add_primitive_fields(
                 extras.noise, extras.alpha, extras.chosen, extras.values, rewards_k, env_rewards, extras.info_costs
             )
             rollout_buffer.add(
-                self._last_obs,  # type: ignore[has-type, arg-type]
+                self._last_obs,
                 actions,
                 rewards,
-                self._last_episode_starts,  # type: ignore[has-type, arg-type]
+                self._last_episode_starts,
                 values,
                 log_probs,
             )
@@ -182,7 +229,7 @@ class PrimitivesOnPolicyMixin:
 
         with th.no_grad():
             # Compute value for the last timestep
-            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))  # type: ignore[arg-type, attr-defined]
+            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
 
@@ -194,7 +241,7 @@ class PrimitivesOnPolicyMixin:
 
     # --- the update ------------------------------------------------------------------------------------------------
     def _policy_loss(
-        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None
+        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None = None
     ) -> tuple[th.Tensor, th.Tensor | None]:
         """The surrogate: what PPO and A2C do differently. :return: the loss and the ratio (PPO) or None."""
         raise NotImplementedError
@@ -211,81 +258,21 @@ class PrimitivesOnPolicyMixin:
         mean_alpha, mean_cost = alphas.mean(0), rollout_buffer.info_costs.reshape(-1, k).mean(0)
         alpha_entropy = -(alphas * np.log(np.clip(alphas, 1e-12, None))).sum(-1).mean()
         for i in range(k):  # logging only
-            self.logger.record(f"primitives/usage_{i}", float(usage[i]))  # type: ignore[attr-defined]
-            self.logger.record(f"primitives/alpha_{i}", float(mean_alpha[i]))  # type: ignore[attr-defined]
-            self.logger.record(f"primitives/info_cost_{i}", float(mean_cost[i]))  # type: ignore[attr-defined]
-        self.logger.record("primitives/alpha_entropy", float(alpha_entropy))  # type: ignore[attr-defined]
+            self.logger.record(f"primitives/usage_{i}", float(usage[i]))
+            self.logger.record(f"primitives/alpha_{i}", float(mean_alpha[i]))
+            self.logger.record(f"primitives/info_cost_{i}", float(mean_cost[i]))
+        self.logger.record("primitives/alpha_entropy", float(alpha_entropy))
 
-    def primitive_losses(
-        self, rollout_data: PrimitivesRolloutBufferSamples, clip_range: float | None, clip_range_vf: float | None
-    ) -> dict[str, th.Tensor]:
-        """
-        Every loss term of one minibatch (DESIGN.md §2): stored noise, the isolated competitive surrogate, the K value
-        heads, the entropy, the information terms and the reward-share term.
-
-        :return: the terms, and ``loss`` (their weighted sum), ``log_prob`` and ``ratio`` for PPO's statistics
-        """
-        actions = rollout_data.actions
-        if isinstance(self.action_space, spaces.Discrete):  # type: ignore[attr-defined]
-            # Convert discrete action from float to long
-            actions = rollout_data.actions.long().flatten()
-
-        outputs, distribution, log_pi = self.policy.evaluate_primitives(
-            rollout_data.observations, actions, rollout_data.noise, rollout_data.chosen
-        )
-        values_k = outputs.values
-        assert values_k is not None
-        # Normalize advantage: one shared scale (DESIGN.md §2)
-        advantages_k = rollout_data.advantages_k
-        if self.normalize_advantage and len(advantages_k) > 1:  # type: ignore[attr-defined]
-            advantages_k = normalize_advantages(advantages_k)
-
-        log_prob = distribution.combine_log_prob(outputs.log_alpha, log_pi, rollout_data.chosen)
-        if self.reward_split:
-            log_prob_k = isolated_log_prob(distribution, outputs.gate_logits, log_pi, rollout_data.chosen, self.policy.gating)
-        else:
-            log_prob_k, advantages_k = log_prob.unsqueeze(-1), advantages_k.sum(-1, keepdim=True)
-        policy_loss, ratio = self._policy_loss(log_prob_k, rollout_data.old_log_prob, advantages_k, clip_range)
-
-        if clip_range_vf is None:
-            # No clipping
-            values_pred = values_k
-        else:
-            # Clip the difference between old and new value, per head
-            values_pred = rollout_data.old_values_k + th.clamp(
-                values_k - rollout_data.old_values_k, -clip_range_vf, clip_range_vf
-            )
-        # Value loss using the TD(gae_lambda) target of each primitive's share, summed over the K heads
-        value_loss = F.mse_loss(rollout_data.returns_k, values_pred, reduction="none").sum(-1).mean()
-
-        entropy = distribution.entropy()
-        entropy_loss = -th.mean(entropy)
-
-        alpha = outputs.log_alpha.exp()
-        info_ind, info_reg = information_terms(outputs.info_costs, alpha)
-        if self.policy.gating == "information" and self.reward_share_coef > 0:
-            share_loss = reward_share_loss(outputs.gate_logits, rollout_data.env_rewards, self.reward_share_baseline)
-        else:
-            share_loss = th.zeros((), device=values_k.device)
-
-        loss = (
-            policy_loss
-            + self.ent_coef * entropy_loss  # type: ignore[attr-defined]
-            + self.vf_coef * value_loss  # type: ignore[attr-defined]
-            + self.beta_ind * info_ind
-            + self.beta_reg * info_reg
-            + self.reward_share_coef * share_loss
-        )
-        return dict(
-            loss=loss,
-            policy_loss=policy_loss,
-            value_loss=value_loss,
-            entropy_loss=entropy_loss,
-            info_ind=info_ind,
-            l_reg=info_reg,
-            reward_share_loss=share_loss,
-            log_prob=log_prob,
-            ratio=ratio if ratio is not None else th.ones_like(log_prob),
+    def _loss_coefficients(self) -> LossCoefficients:
+        return LossCoefficients(
+            ent_coef=float(self.ent_coef),
+            vf_coef=self.vf_coef,
+            beta_ind=self.beta_ind,
+            beta_reg=self.beta_reg,
+            reward_share_coef=self.reward_share_coef,
+            reward_share_baseline=self.reward_share_baseline,
+            reward_split=self.reward_split,
+            normalize_advantage=self.normalize_advantage,
         )
 
     def train(self) -> None:
@@ -296,9 +283,11 @@ class PrimitivesOnPolicyMixin:
         # Switch to train mode (this affects batch norm / dropout)
         self.policy.set_training_mode(True)
         # Update optimizer learning rate
-        self._update_learning_rate(self.policy.optimizer)  # type: ignore[attr-defined]
+        self._update_learning_rate(self.policy.optimizer)
         # Compute current clip range (PPO only)
         clip_range, clip_range_vf = self._clip_ranges()
+        surrogate = partial(self._policy_loss, clip_range=clip_range)
+        coefs = self._loss_coefficients()
 
         terms: dict[str, list[float]] = {}
         clip_fractions = []
@@ -310,12 +299,16 @@ class PrimitivesOnPolicyMixin:
             approx_kl_divs = []
             # Do a complete pass on the rollout buffer
             for rollout_data in self.rollout_buffer.get(self._train_batch_size):
-                losses = self.primitive_losses(rollout_data, clip_range, clip_range_vf)  # type: ignore[arg-type]
+                # primitives: every term of paper eq. 5 (losses.py); PPO and A2C differ in the surrogate only
+                losses = primitive_losses(self.policy, rollout_data, surrogate, coefs, clip_range_vf)
                 loss = losses["loss"]
 
                 # Logging
-                for name in ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_loss"):
-                    terms.setdefault(name, []).append(losses[name].item())
+                values = {name: losses[name].item() for name in _LOGGED_TERMS}
+                if not all(math.isfinite(v) for v in values.values()):
+                    raise ValueError(f"non-finite loss terms {values}: the update would make every parameter NaN")
+                for name, value in values.items():
+                    terms.setdefault(name, []).append(value)
                 if clip_range is not None:
                     clip_fractions.append(th.mean((th.abs(losses["ratio"] - 1) > clip_range).float()).item())
 
@@ -327,7 +320,7 @@ class PrimitivesOnPolicyMixin:
 
                 if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
                     continue_training = False
-                    if self.verbose >= 1:  # type: ignore[attr-defined]
+                    if self.verbose >= 1:
                         print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
                     break
 
@@ -335,33 +328,33 @@ class PrimitivesOnPolicyMixin:
                 self.policy.optimizer.zero_grad()
                 loss.backward()
                 # Clip grad norm
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)  # type: ignore[attr-defined]
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
                 self.policy.optimizer.step()
 
-            self._n_updates += 1  # type: ignore[attr-defined]
+            self._n_updates += 1
             if not continue_training:
                 break
 
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
 
         # Logs
-        self.logger.record("train/entropy_loss", np.mean(terms.get("entropy_loss", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/policy_gradient_loss", np.mean(terms.get("policy_loss", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/value_loss", np.mean(terms.get("value_loss", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/info_ind_loss", np.mean(terms.get("info_ind", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/l_reg", np.mean(terms.get("l_reg", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/reward_share_loss", np.mean(terms.get("reward_share_loss", [np.nan])))  # type: ignore[attr-defined]
-        self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)  # type: ignore[attr-defined]
+        self.logger.record("train/entropy_loss", np.mean(terms.get("entropy_loss", [np.nan])))
+        self.logger.record("train/policy_gradient_loss", np.mean(terms.get("policy_loss", [np.nan])))
+        self.logger.record("train/value_loss", np.mean(terms.get("value_loss", [np.nan])))
+        self.logger.record("train/info_ind_loss", np.mean(terms.get("info_ind", [np.nan])))
+        self.logger.record("train/l_reg", np.mean(terms.get("l_reg", [np.nan])))
+        self.logger.record("train/reward_share_loss", np.mean(terms.get("reward_share_loss", [np.nan])))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)
         if clip_range is not None:
-            self.logger.record("train/clip_fraction", np.mean(clip_fractions) if clip_fractions else np.nan)  # type: ignore[attr-defined]
-        self.logger.record("train/loss", loss.item())  # type: ignore[attr-defined]
-        self.logger.record("train/explained_variance", explained_var)  # type: ignore[attr-defined]
-        if hasattr(self.policy, "log_std"):
-            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())  # type: ignore[attr-defined]
+            self.logger.record("train/clip_fraction", np.mean(clip_fractions) if clip_fractions else np.nan)
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_var)
+        if isinstance(self.action_space, spaces.Box):
+            self.logger.record("train/std", th.exp(self.policy.log_std).mean().item())
 
-        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")  # type: ignore[attr-defined]
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         if clip_range is not None:
-            self.logger.record("train/clip_range", clip_range)  # type: ignore[attr-defined]
+            self.logger.record("train/clip_range", clip_range)
         if clip_range_vf is not None:
-            self.logger.record("train/clip_range_vf", clip_range_vf)  # type: ignore[attr-defined]
+            self.logger.record("train/clip_range_vf", clip_range_vf)
         self._log_primitives(self.rollout_buffer)

@@ -1,12 +1,15 @@
 """InfoBottleneckEnsemblePolicy: K information-constrained primitives selected without a meta-controller.
 
-Paper §3.1–3.2 (DESIGN.md §1): primitive k encodes the observation into ``z_k ~ N(mu_k(s), sigma_k(s)^2)``, pays the
-information cost ``L_k = KL(N(mu_k, sigma_k^2) || N(0, I))`` and decodes an action distribution ``pi_k(a | z_k)``;
-the selection weights are ``alpha = softmax(L / tau)`` (eq. 2). Each primitive also has a value head ``V_k`` for its
-share of the reward; SB3 sees ``V = sum_k V_k``.
+Paper §3.1–3.2 (DESIGN.md §1 of the project notes): primitive k encodes the observation into
+``z_k ~ N(mu_k(s), sigma_k(s)^2)``, pays the information cost ``L_k = KL(N(mu_k, sigma_k^2) || N(0, I))`` and decodes
+an action distribution ``pi_k(a | z_k)``; the selection weights are ``alpha = softmax(L / tau)`` (eq. 2). Each primitive
+also has a value head ``V_k`` for its share of the reward; SB3 sees ``V = sum_k V_k``.
+
+The networks are one module, :class:`~sb3_primitives.ensemble.PrimitiveEnsemble` (``policy.ensemble``); this class is
+the SB3 adapter around it: option checks, ``_build``, SB3's ``ActorCriticPolicy`` API, and :meth:`act`, the one way
+the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 """
 
-import math
 import warnings
 from typing import Any, NamedTuple
 
@@ -24,24 +27,31 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_int_list
 from sb3_primitives.distributions import SELECTION_MODES, PrimitiveMixtureDistribution, n_action_params
-from sb3_primitives.ensemble import BatchedLinear, BatchedMLP, StackedExtractor
+from sb3_primitives.ensemble import (
+    ENCODER_LOG_STD_MAX,
+    ENCODER_LOG_STD_MIN,
+    GATING_MODES,
+    PrimitiveAxis,
+    PrimitiveEnsemble,
+    PrimitiveOutputs,
+    gaussian_kl,
+)
 
-GATING_MODES = ("information", "learned")
-ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX = -10.0, 2.0
-
-
-class PrimitiveOutputs(NamedTuple):
-    """Everything the K primitives compute for a batch (shapes use B = batch, K = primitives, d = latent_dim)."""
-
-    mean: th.Tensor  # (B, K, d) encoder mean
-    log_std: th.Tensor  # (B, K, d) encoder log-std (clamped)
-    z: th.Tensor  # (B, K, d) encoder sample (z = mean when no noise)
-    info_costs: th.Tensor  # (B, K) L_k = KL(p_enc(z_k | s) || N(0, I))
-    gate_logits: th.Tensor  # (B, K) L / tau (information gating) or the gate network's logits / tau (learned)
-    log_alpha: th.Tensor  # (B, K) log softmax(gate_logits)
-    action_params: th.Tensor  # (B, K, P) decoder outputs
-    values: th.Tensor | None  # (B, K) V_k
+__all__ = [
+    "ENCODER_LOG_STD_MAX",
+    "ENCODER_LOG_STD_MIN",
+    "GATING_MODES",
+    "POLICY_ALIASES",
+    "InfoBottleneckEnsembleCnnPolicy",
+    "InfoBottleneckEnsemblePolicy",
+    "MultiInputInfoBottleneckEnsemblePolicy",
+    "PrimitiveAction",
+    "PrimitiveOutputs",
+    "RolloutExtras",
+    "gaussian_kl",
+]
 
 
 class PrimitiveAction(NamedTuple):
@@ -67,23 +77,42 @@ class RolloutExtras(NamedTuple):
     info_costs: th.Tensor  # (B, K) L_k
 
 
-def gaussian_kl(mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
-    """KL(N(mean, exp(log_std)^2) || N(0, I)) summed over the last axis (paper eq. 1)."""
-    return 0.5 * (mean.pow(2) + th.exp(2 * log_std) - 1.0 - 2 * log_std).sum(-1)
+# 0.1.0 kept every network on the policy itself; these are its state-dict prefixes (see _convert_v0_1_0).
+_V0_1_0_MODULES = ("pi_net.", "vf_net.", "encoder_mean.", "encoder_log_std.", "decoder_net.", "action_net.", "value_net.")
+_V0_1_0_FUSED = ("encoder_mean.", "encoder_log_std.")
+_SB3_EXTRACTORS = ("features_extractor", "pi_features_extractor", "vf_features_extractor")
 
 
-def _check_positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
+def is_v0_1_0_state_dict(state: Any) -> bool:
+    """:return: whether ``state`` is a policy state dict saved by sb3-primitives 0.1.0 (networks on the policy)."""
+    return not any(key.startswith("ensemble.") for key in state) and any(key.startswith(_V0_1_0_MODULES) for key in state)
 
 
-def _check_arch(name: str, value: Any) -> list[int]:
-    if value is None:
-        return []
-    if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, np.integer)) and v > 0 for v in value):
-        raise ValueError(f"{name} must be a list of positive layer sizes, got {value!r}")
-    return [int(v) for v in value]
+def _convert_v0_1_0(state: dict[str, th.Tensor], fused_trunks: bool) -> dict[str, th.Tensor]:
+    """
+    A state dict saved by sb3-primitives 0.1.0 (networks on the policy) in this version's layout (``ensemble.*``).
+
+    :param state: The old state dict
+    :param fused_trunks: Whether the new policy stacks its policy and value trunks in one module
+    :return: The converted state dict
+    """
+    new: dict[str, th.Tensor] = {}
+    for key, value in state.items():
+        if key.startswith(("pi_features_extractor.", "vf_features_extractor.")):
+            continue  # the same module as features_extractor
+        if key.startswith("features_extractor."):
+            new["ensemble.extractor." + key[len("features_extractor.") :]] = value
+        elif key.startswith(_V0_1_0_FUSED) or (fused_trunks and key.startswith(("pi_net.", "vf_net."))):
+            continue  # fused below
+        else:
+            new["ensemble." + key] = value
+    for name in ("weight", "bias"):
+        new[f"ensemble.encoder.{name}"] = th.cat([state[f"encoder_mean.{name}"], state[f"encoder_log_std.{name}"]], dim=-1)
+    if fused_trunks:
+        for key in [k for k in state if k.startswith("pi_net.")]:
+            rest = key[len("pi_net.") :]
+            new["ensemble.trunk." + rest] = th.cat([state[key], state["vf_net." + rest]], dim=0)
+    return new
 
 
 class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
@@ -155,36 +184,28 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         encoder_init_gain: float = 0.01,
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
-        self.n_primitives = _check_positive_int("n_primitives", n_primitives)
-        self.latent_dim = _check_positive_int("latent_dim", latent_dim)
-        if selection not in SELECTION_MODES:
-            raise ValueError(f"selection must be one of {SELECTION_MODES}, got {selection!r}")
-        if gating not in GATING_MODES:
-            raise ValueError(f"gating must be one of {GATING_MODES}, got {gating!r}")
-        if isinstance(temperature, bool) or not isinstance(temperature, (int, float)) or not math.isfinite(temperature):
-            raise ValueError(f"temperature must be a finite number > 0, got {temperature!r}")
-        if temperature <= 0:
-            raise ValueError(f"temperature must be > 0, got {temperature!r}")
+        self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
+        self.latent_dim = check_int("latent_dim", latent_dim, minimum=1)
+        self.selection = check_choice("selection", selection, SELECTION_MODES)
+        self.gating = check_choice("gating", gating, GATING_MODES)
+        self.temperature = check_float("temperature", temperature, minimum=0.0, min_inclusive=False)
         if use_sde:
-            raise ValueError("use_sde=True is not supported by InfoBottleneckEnsemblePolicy: use use_sde=False")
+            raise OptionError("use_sde=True is not supported by InfoBottleneckEnsemblePolicy: use use_sde=False")
         if isinstance(action_space, (spaces.Dict, spaces.Tuple)):
             raise TypeError(
                 f"action_space must be Discrete, MultiDiscrete, MultiBinary or Box, got {type(action_space).__name__}"
             )
         n_action_params(action_space)  # raises TypeError for anything else
-        self.selection = selection
-        self.temperature = float(temperature)
-        self.gating = gating
-        self.share_primitive_trunk = bool(share_primitive_trunk)
-        self.decoder_net_arch = _check_arch("decoder_net_arch", decoder_net_arch)
-        self.encoder_log_std_init = float(encoder_log_std_init)
-        if (
-            isinstance(encoder_init_gain, bool)
-            or not isinstance(encoder_init_gain, (int, float))
-            or not (math.isfinite(encoder_init_gain) and encoder_init_gain > 0)
-        ):
-            raise ValueError(f"encoder_init_gain must be a finite number > 0, got {encoder_init_gain!r}")
-        self.encoder_init_gain = float(encoder_init_gain)
+        self.share_primitive_trunk = check_bool("share_primitive_trunk", share_primitive_trunk)
+        check_bool("share_features_extractor", share_features_extractor)
+        check_bool("ortho_init", ortho_init)
+        self.decoder_net_arch = check_int_list("decoder_net_arch", decoder_net_arch, minimum=1, allow_none=True)
+        # An initial log-std outside the clamp would get no gradient: the bottleneck would never learn.
+        self.encoder_log_std_init = check_float(
+            "encoder_log_std_init", encoder_log_std_init, minimum=ENCODER_LOG_STD_MIN, maximum=ENCODER_LOG_STD_MAX
+        )
+        self.encoder_init_gain = check_float("encoder_init_gain", encoder_init_gain, minimum=0.0, min_inclusive=False)
+        check_float("log_std_init", log_std_init)
         self._stock_warning_issued = False
         super().__init__(
             observation_space,
@@ -228,100 +249,85 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     def _arch(self) -> tuple[list[int], list[int]]:
         net_arch = self.net_arch
         if isinstance(net_arch, dict):
-            return _check_arch("net_arch['pi']", net_arch.get("pi", [])), _check_arch("net_arch['vf']", net_arch.get("vf", []))
-        arch = _check_arch("net_arch", net_arch)
+            unknown = sorted(set(net_arch) - {"pi", "vf"})
+            if unknown:
+                raise OptionError(f"net_arch as a dict may only have the keys 'pi' and 'vf', got {unknown}")
+            pi = check_int_list("net_arch['pi']", net_arch.get("pi", []), minimum=1, allow_none=True)
+            return pi, check_int_list("net_arch['vf']", net_arch.get("vf", []), minimum=1, allow_none=True)
+        arch = check_int_list("net_arch", net_arch, minimum=1, allow_none=True)
         return arch, arch
 
     def _build(self, lr_schedule: Schedule) -> None:
-        k, d = self.n_primitives, self.latent_dim
         pi_arch, vf_arch = self._arch()
-        # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a shared
-        # trunk. The extractors made by ActorCriticPolicy.__init__ are replaced by the stacked module.
-        n_trunks = 1 if self.share_primitive_trunk else k
-        self.n_extractors = n_trunks * (1 if self.share_features_extractor else 2)
-        self.features_extractor = StackedExtractor(self.make_features_extractor, self.n_extractors)
-        self.pi_features_extractor = self.vf_features_extractor = self.features_extractor
-        features_dim = self.features_extractor.features_dim
-        self.features_dim = features_dim
-
-        self.pi_net = BatchedMLP(k, features_dim, pi_arch, self.activation_fn)
-        self.vf_net = BatchedMLP(k, features_dim, vf_arch, self.activation_fn)
-        self.encoder_mean = BatchedLinear(k, self.pi_net.out_features, d)
-        self.encoder_log_std = BatchedLinear(k, self.pi_net.out_features, d)
-        self.decoder_net = BatchedMLP(k, d, self.decoder_net_arch, self.activation_fn)
-        self.action_net = BatchedLinear(k, self.decoder_net.out_features, n_action_params(self.action_space))
-        self.value_net = BatchedLinear(k, self.vf_net.out_features, 1)
-        if isinstance(self.action_space, spaces.Box):
-            self.log_std = nn.Parameter(th.full((k, n_action_params(self.action_space)), float(self.log_std_init)))
-        if self.gating == "learned":
-            self.gate_extractor = StackedExtractor(self.make_features_extractor, 1)
-            self.gate_net = BatchedMLP(1, features_dim, pi_arch, self.activation_fn)
-            self.gate_head = BatchedLinear(1, self.gate_net.out_features, k)
+        self.ensemble = PrimitiveEnsemble(
+            self.make_features_extractor,
+            n_primitives=self.n_primitives,
+            latent_dim=self.latent_dim,
+            n_action_params=n_action_params(self.action_space),
+            gaussian_actions=isinstance(self.action_space, spaces.Box),
+            pi_arch=pi_arch,
+            vf_arch=vf_arch,
+            activation_fn=self.activation_fn,
+            share_features_extractor=self.share_features_extractor,
+            share_primitive_trunk=self.share_primitive_trunk,
+            decoder_arch=self.decoder_net_arch,
+            gating=self.gating,
+            temperature=self.temperature,
+            ortho_init=self.ortho_init,
+            log_std_init=self.log_std_init,
+            encoder_log_std_init=self.encoder_log_std_init,
+            encoder_init_gain=self.encoder_init_gain,
+        )
+        # The extractors ActorCriticPolicy.__init__ made are replaced by the ensemble's (the properties below).
+        for name in _SB3_EXTRACTORS:
+            self._modules.pop(name, None)
+            self.__dict__.pop("_sb3_" + name, None)
+        self.features_dim = self.ensemble.features_dim
         self.action_dist = PrimitiveMixtureDistribution(self.action_space, self.selection)
-
-        if self.ortho_init:
-            gain = float(np.sqrt(2))
-            extractors = [self.features_extractor] + ([self.gate_extractor] if self.gating == "learned" else [])
-            for module in extractors:
-                module.reset_parameters(gain)
-            for module in [self.pi_net, self.vf_net, self.decoder_net] + ([self.gate_net] if self.gating == "learned" else []):
-                module.reset_parameters(gain)
-            self.encoder_mean.reset_parameters(self.encoder_init_gain)  # small: L_k ~ 0, alpha starts uniform
-            self.encoder_log_std.reset_parameters(0.01)
-            self.action_net.reset_parameters(0.01)
-            self.value_net.reset_parameters(1.0)
-            if self.gating == "learned":
-                self.gate_head.reset_parameters(0.01)
-        with th.no_grad():
-            self.encoder_log_std.bias.fill_(self.encoder_log_std_init)
-
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
+    # SB3's attribute names for the extractors (features_extractor, pi_ / vf_features_extractor) are properties
+    # returning the ensemble's stacked extractor: see _sb3_extractor_property below the class.
+
+    @property
+    def log_std(self) -> nn.Parameter:
+        """Gaussian action log-std per primitive ``(K, action_dim)`` (Box actions only)."""
+        return self.ensemble.log_std
+
+    def primitive_axes(self) -> dict[str, PrimitiveAxis | None]:
+        """:return: for every ``state_dict`` key of the policy, where its primitives are (``PrimitiveEnsemble``)."""
+        return {"ensemble." + key: axis for key, axis in self.ensemble.primitive_axes().items()}
+
+    def load_state_dict(self, state_dict: Any, strict: bool = True, assign: bool = False) -> Any:
+        """``nn.Module.load_state_dict``; a state dict saved by sb3-primitives 0.1.0 is converted (with a warning)."""
+        if is_v0_1_0_state_dict(state_dict):
+            warnings.warn(
+                "loading parameters saved by sb3-primitives 0.1.0: converted to this version's layout; "
+                "save the model again to store the new layout",
+                UserWarning,
+                stacklevel=2,
+            )
+            try:
+                state_dict = _convert_v0_1_0(dict(state_dict), self.ensemble.fused_trunks)
+            except KeyError as error:
+                raise ValueError(
+                    f"cannot convert these 0.1.0 parameters (missing {error}); load the model with "
+                    "sb3-primitives 0.1.0 and save its policy_kwargs and parameters with model.get_parameters()"
+                ) from error
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
+
     # --- the batched forward pass ------------------------------------------------------------------------------
-    def _features(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
-        """:return: policy and value features, each ``(K, B, F)`` or ``(B, F)`` when the trunk is shared."""
-        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
-        features = self.features_extractor(preprocessed)  # (n_extractors, B, F)
-        if self.share_features_extractor:
-            pi_features = vf_features = features
-        else:
-            half = self.n_extractors // 2
-            pi_features, vf_features = features[:half], features[half:]
-        if self.share_primitive_trunk:
-            return pi_features[0], vf_features[0]
-        return pi_features, vf_features
-
-    def _values_from_features(self, vf_features: th.Tensor) -> th.Tensor:
-        return self.value_net(self.vf_net(vf_features)).squeeze(-1).transpose(0, 1)  # (B, K)
-
-    def _gate_logits(self, obs: PyTorchObs, info_costs: th.Tensor) -> th.Tensor:
-        if self.gating == "information":
-            return info_costs / self.temperature  # paper eq. 2: alpha = softmax(L)
-        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
-        logits = self.gate_head(self.gate_net(self.gate_extractor(preprocessed)[0]))  # (1, B, K)
-        return logits[0] / self.temperature
-
     def primitive_forward(self, obs: PyTorchObs, noise: th.Tensor | None = None, with_values: bool = True) -> PrimitiveOutputs:
         """
-        Run all K primitives on a batch.
+        Run all K primitives on a batch (:meth:`PrimitiveEnsemble.forward` on the preprocessed observation).
 
         :param obs: Observation tensor (or dict of tensors)
         :param noise: Encoder noise ``eps`` of shape ``(B, K, d)``; None for the noise-free encoder ``z = mu``
         :param with_values: Also compute the value heads
         :return: The primitives' outputs
         """
-        pi_features, vf_features = self._features(obs)
-        latent = self.pi_net(pi_features)  # (K, B, H)
-        mean = self.encoder_mean(latent).transpose(0, 1)  # (B, K, d)
-        log_std = self.encoder_log_std(latent).transpose(0, 1).clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
-        z = mean if noise is None else mean + th.exp(log_std) * noise  # reparameterised sample
-        info_costs = gaussian_kl(mean, log_std)
-        gate_logits = self._gate_logits(obs, info_costs)
-        action_params = self.action_net(self.decoder_net(z.transpose(0, 1))).transpose(0, 1)  # (B, K, P)
-        values = self._values_from_features(vf_features) if with_values else None
-        return PrimitiveOutputs(
-            mean, log_std, z, info_costs, gate_logits, th.log_softmax(gate_logits, dim=-1), action_params, values
-        )
+        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        return self.ensemble(preprocessed, noise, with_values)
 
     def distribution_from_outputs(
         self, outputs: PrimitiveOutputs, chosen: th.Tensor | None = None
@@ -331,8 +337,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :param chosen: The acting primitive, if known: the distribution of the pair (k, a) (``sample`` / ``argmax``)
         :return: A new distribution object (never shared between calls)
         """
+        log_std = self.ensemble.log_std if isinstance(self.action_space, spaces.Box) else None
         return PrimitiveMixtureDistribution(self.action_space, self.selection).proba_distribution(
-            outputs.action_params, outputs.log_alpha, getattr(self, "log_std", None), chosen=chosen
+            outputs.action_params, outputs.log_alpha, log_std, chosen=chosen
         )
 
     def sample_noise(self, batch_size: int) -> th.Tensor:
@@ -343,6 +350,16 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         if isinstance(obs, dict):
             return next(iter(obs.values())).shape[0]
         return obs.shape[0]
+
+    @staticmethod
+    def _check_finite(outputs: PrimitiveOutputs) -> None:
+        """Fail fast: a NaN / inf observation or parameter must not be acted on (or trained on) silently."""
+        if not bool(th.isfinite(outputs.action_params.sum() + outputs.info_costs.sum())):
+            raise ValueError(
+                "InfoBottleneckEnsemblePolicy: non-finite decoder outputs or information costs (NaN / inf). The "
+                "observation holds NaN / inf, or the parameters became non-finite (check rewards, learning rate; "
+                "wrap the env in stable_baselines3.common.vec_env.VecCheckNan to find the step)"
+            )
 
     def act(self, obs: PyTorchObs, deterministic: bool = False, with_values: bool = False) -> PrimitiveAction:
         """
@@ -355,22 +372,17 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :param deterministic: Noise-free encoder, argmax selection, the acting primitive's mode
         :param with_values: Also compute ``V_k``
         :return: actions, acting primitive, log-prob, alpha, information costs, decoder outputs, noise, values
+        :raises ValueError: on non-finite decoder outputs or information costs
         """
         noise = None if deterministic else self.sample_noise(self._batch_size(obs))
         outputs = self.primitive_forward(obs, noise, with_values=with_values)
-        distribution = self.distribution_from_outputs(outputs)
-        actions, chosen = distribution.act(deterministic)
+        self._check_finite(outputs)
+        actions, chosen = self.distribution_from_outputs(outputs).act(deterministic)
         log_prob = self.distribution_from_outputs(outputs, chosen=chosen).log_prob(actions)
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+        alpha = outputs.log_alpha.exp()
         return PrimitiveAction(
-            actions,
-            chosen,
-            log_prob,
-            outputs.log_alpha.exp(),
-            outputs.info_costs,
-            outputs.action_params,
-            noise,
-            outputs.values,
+            actions, chosen, log_prob, alpha, outputs.info_costs, outputs.action_params, noise, outputs.values
         )
 
     # --- used by sb3_primitives.PPO / A2C ------------------------------------------------------------------------
@@ -400,8 +412,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
 
     def predict_primitive_values(self, obs: PyTorchObs) -> th.Tensor:
         """:return: ``V_k(s)`` of every primitive, ``(B, K)``."""
-        _, vf_features = self._features(obs)
-        return self._values_from_features(vf_features)
+        return self.ensemble.values(preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images))
 
     def primitive_weights(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """:return: the information costs ``L_k`` and the selection weights ``alpha``, each ``(B, K)``."""
@@ -424,6 +435,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         """SB3's forward (stock algorithms): noise-free encoder, marginal log-prob. :return: actions, values, log-probs"""
         self._warn_stock()
         outputs = self.primitive_forward(obs, None)
+        self._check_finite(outputs)
         distribution = self.distribution_from_outputs(outputs)  # the marginal (mixture / sample) or recomputed argmax
         actions = distribution.get_actions(deterministic=deterministic)
         log_prob = distribution.log_prob(actions)
@@ -477,6 +489,28 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """:return: ``V = sum_k V_k``, ``(B, 1)``."""
         return self.predict_primitive_values(obs).sum(-1, keepdim=True)
+
+
+def _sb3_extractor_property(name: str) -> property:
+    """
+    SB3's extractor attribute ``name`` on the ensemble policy: the ensemble's stacked extractor once it is built.
+    Before (inside ``ActorCriticPolicy.__init__``) it holds what SB3 assigns, so SB3's constructor runs unchanged.
+    """
+
+    def get(self: "InfoBottleneckEnsemblePolicy") -> Any:
+        ensemble = self._modules.get("ensemble")
+        if ensemble is not None:
+            return ensemble.extractor  # type: ignore[union-attr]
+        return self._modules.get(name, self.__dict__.get("_sb3_" + name))
+
+    def set(self: "InfoBottleneckEnsemblePolicy", value: Any) -> None:
+        self.__dict__["_sb3_" + name] = value
+
+    return property(get, set, doc=f"SB3's ``{name}``: the ensemble's stacked extractor (``policy.ensemble.extractor``).")
+
+
+for _name in _SB3_EXTRACTORS:
+    setattr(InfoBottleneckEnsemblePolicy, _name, _sb3_extractor_property(_name))
 
 
 class InfoBottleneckEnsembleCnnPolicy(InfoBottleneckEnsemblePolicy):

@@ -114,7 +114,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         return clip_range, clip_range_vf
 
     def _policy_loss(
-        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None
+        self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None = None
     ) -> tuple[th.Tensor, th.Tensor | None]:
         assert clip_range is not None
         return ppo_surrogate(log_prob_k, old_log_prob, advantages_k, clip_range)

@@ -51,22 +51,13 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives.checks import check_bool, check_indices, check_int
+from sb3_primitives.ensemble import PrimitiveAxis
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
 
 ModelOrPolicy = TypeVar("ModelOrPolicy", BaseAlgorithm, ActorCriticPolicy)
 Source = tuple[int, int] | None  # (index of the source model, primitive index in it), or None for a fresh primitive
 
-_EXTRACTOR_PREFIXES = ("features_extractor.", "pi_features_extractor.", "vf_features_extractor.")
-_PER_PRIMITIVE_PREFIXES = (
-    "pi_net.",
-    "vf_net.",
-    "encoder_mean.",
-    "encoder_log_std.",
-    "decoder_net.",
-    "action_net.",
-    "value_net.",
-)
-_GATE_HEAD_PREFIX = "gate_head."
 _FREEZE_KWARGS = ("frozen_slices", "frozen_primitives")
 
 
@@ -91,35 +82,35 @@ def _ensemble_of(obj: Any, name: str = "model") -> InfoBottleneckEnsemblePolicy:
 
 
 def _check_indices(indices: Any, n_primitives: int, name: str = "indices", allow_repeats: bool = False) -> list[int]:
-    if isinstance(indices, (int, np.integer)) and not isinstance(indices, bool):
-        indices = [indices]
-    if not isinstance(indices, Sequence) or isinstance(indices, str):
-        raise TypeError(f"{name} must be an int or a sequence of ints, got {indices!r}")
-    result = []
-    for index in indices:
-        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-            raise TypeError(f"{name} must contain ints, got {index!r}")
-        if not 0 <= index < n_primitives:
-            raise ValueError(f"{name}: primitive index {index} is out of range, allowed 0..{n_primitives - 1}")
-        result.append(int(index))
-    if not allow_repeats and len(set(result)) != len(result):
-        raise ValueError(f"{name} must not repeat a primitive, got {list(indices)}")
-    return result
+    return check_indices(name, indices, n_primitives, allow_repeats=allow_repeats)
+
+
+def _action_space_difference(old: spaces.Space, new: spaces.Space) -> str | None:
+    """:return: how two action spaces differ, or None when the decoders fit both."""
+    if type(old) is not type(new):
+        return f"{type(old).__name__} vs {type(new).__name__}"
+    if old.shape != new.shape:
+        return f"shape {old.shape} vs {new.shape}"
+    if isinstance(old, spaces.Discrete) and old.n != new.n:  # type: ignore[attr-defined]
+        return f"n = {old.n} vs {new.n}"  # type: ignore[attr-defined]
+    if isinstance(old, spaces.MultiDiscrete) and not np.array_equal(old.nvec, new.nvec):  # type: ignore[attr-defined]
+        return f"nvec {old.nvec.tolist()} vs {new.nvec.tolist()}"  # type: ignore[attr-defined]
+    if isinstance(old, spaces.Box) and not (
+        np.array_equal(old.low, new.low) and np.array_equal(old.high, new.high)  # type: ignore[attr-defined]
+    ):
+        return f"bounds [{old.low.min()}, {old.high.max()}] vs [{new.low.min()}, {new.high.max()}]"  # type: ignore[attr-defined]
+    return None
 
 
 def _check_action_spaces(policies: Sequence[ActorCriticPolicy]) -> None:
     reference = policies[0].action_space
     for i, policy in enumerate(policies[1:], start=1):
-        space = policy.action_space
-        same = type(space) is type(reference) and space.shape == reference.shape
-        if same and isinstance(space, spaces.Discrete):
-            same = space.n == reference.n  # type: ignore[attr-defined]
-        if same and isinstance(space, spaces.MultiDiscrete):
-            same = bool(np.array_equal(space.nvec, reference.nvec))  # type: ignore[attr-defined]
-        if same and isinstance(space, spaces.Box):
-            same = bool(np.array_equal(space.low, reference.low) and np.array_equal(space.high, reference.high))  # type: ignore[attr-defined]
-        if not same:
-            raise ValueError(f"models must share one action space: model 0 has {reference}, model {i} has {space}")
+        difference = _action_space_difference(reference, policy.action_space)
+        if difference is not None:
+            raise ValueError(
+                f"models must share one action space: model 0 has {reference}, model {i} has {policy.action_space} "
+                f"({difference})"
+            )
 
 
 def _check_observation_growth(old: spaces.Space, new: spaces.Space) -> None:
@@ -146,14 +137,16 @@ def _check_observation_growth(old: spaces.Space, new: spaces.Space) -> None:
         raise ValueError(f"observation spaces must match (or a 1-D Box may grow): {old} vs {new}")
 
 
-def _kind(key: str) -> str:
-    if key.startswith(_EXTRACTOR_PREFIXES):
-        return "extractor"
-    if key.startswith(_PER_PRIMITIVE_PREFIXES) or key == "log_std":
-        return "primitive"
-    if key.startswith(_GATE_HEAD_PREFIX):
-        return "gate_head"
-    return "shared"  # gate_extractor / gate_net, or any parameter of a flat policy
+def _axes_of(policy: ActorCriticPolicy) -> dict[str, PrimitiveAxis | None]:
+    """:return: every state-dict key's primitive axis (None: shared); a flat SB3 policy has no primitive axis."""
+    if isinstance(policy, InfoBottleneckEnsemblePolicy):
+        return policy.primitive_axes()
+    return dict.fromkeys(policy.state_dict())
+
+
+def _slices(axis: PrimitiveAxis, n_primitives: int, k: int) -> list[tuple[slice | int, ...]]:
+    """:return: the index tuples of primitive ``k``'s slices (one per group) along ``axis``."""
+    return [(slice(None),) * axis.dim + (g * n_primitives + k,) for g in range(axis.groups)]
 
 
 def _copy_grow(target: th.Tensor, source: th.Tensor, key: str) -> None:
@@ -279,16 +272,14 @@ def _base_optimizer(optimizer_class: type, optimizer_kwargs: dict[str, Any] | No
 
 def _frozen_slices(policy: InfoBottleneckEnsemblePolicy, frozen: Sequence[int]) -> list[Any]:
     k = policy.n_primitives
+    axes = policy.primitive_axes()
     specs: list[Any] = []
-    for name, param in policy.named_parameters():
-        kind = _kind(name)
-        if kind == "primitive":
-            specs.append([0, list(frozen)])
-        elif kind == "extractor" and not policy.share_primitive_trunk:
-            copies = param.shape[0] // k  # 1, or 2 without share_features_extractor (policy trunks, then value trunks)
-            specs.append([0, [r * k + f for r in range(copies) for f in frozen]])
-        else:
+    for name, _ in policy.named_parameters():
+        axis = axes[name]
+        if axis is None or axis.role == "gate":  # shared parts and the learned gate are not frozen
             specs.append(None)
+        else:
+            specs.append([axis.dim, [g * k + f for g in range(axis.groups) for f in frozen]])
     return specs
 
 
@@ -412,27 +403,44 @@ def _observation_space_of(env: Any) -> spaces.Space:
     raise TypeError(f"env must be a gymnasium Env, a VecEnv, an env id or an observation Space, got {type(env).__name__}")
 
 
+def _action_space_of(env: Any) -> spaces.Space | None:
+    """:return: the action space of an env / VecEnv / env id, or None for an observation ``Space``."""
+    if isinstance(env, spaces.Space):
+        return None
+    if isinstance(env, str):
+        with gym.make(env) as made:
+            return made.action_space
+    if isinstance(env, (gym.Env, VecEnv)):
+        return env.action_space
+    raise TypeError(f"env must be a gymnasium Env, a VecEnv, an env id or an observation Space, got {type(env).__name__}")
+
+
 def _fill_parameters(
     new_policy: ActorCriticPolicy,
     policies: Sequence[ActorCriticPolicy],
     sources: Sequence[Source] | None,
     scale_values: bool,
+    reset_decoder: bool = False,
 ) -> None:
-    """Copy every parameter slice of ``new_policy`` from its source (``sources[j]`` for new primitive j)."""
+    """
+    Copy every parameter slice of ``new_policy`` from its source (``sources[j]`` for new primitive j), by the
+    primitive axes the ensemble declares (``PrimitiveEnsemble.primitive_axes``).
+    """
     src_states = [p.state_dict() for p in policies]
     state = {key: value.detach().clone() for key, value in new_policy.state_dict().items()}
+    axes = _axes_of(new_policy)
     used = sorted({s[0] for s in sources if s is not None}) if sources is not None else [0]
     if not used:
         raise ValueError("at least one primitive must come from an existing model")
     k_new = len(sources) if sources is not None else 0
     k_src = [getattr(p, "n_primitives", 0) for p in policies]
-    share_trunk = bool(getattr(new_policy, "share_primitive_trunk", False))
+    counts = Counter(s for s in sources if s is not None) if sources is not None else Counter()
     with th.no_grad():
         for key, target in state.items():
-            kind = "shared" if sources is None else _kind(key)
-            if kind == "extractor" and share_trunk:
-                kind = "shared"
-            if kind == "shared":  # non-primitive: one source; combining distinct models needs them equal
+            axis = None if sources is None else axes[key]
+            if axis is not None and axis.role == "decoder" and reset_decoder:
+                continue  # a new action space: the decoders keep the new model's initialisation
+            if axis is None:  # non-primitive: one source; combining distinct models needs them equal
                 reference = src_states[used[0]][key]
                 for m in used[1:]:
                     if not th.equal(src_states[m][key], reference):
@@ -448,20 +456,10 @@ def _fill_parameters(
                     continue  # a fresh primitive keeps the new model's initialisation
                 m, k = source
                 src = src_states[m][key]
-                if kind == "primitive":
-                    _copy_grow(target[j], src[k], key)
-                elif kind == "gate_head":  # the gate's output column of primitive k
-                    _copy_grow(target[..., j], src[..., k], key)
-                else:  # stacked extractors: [policy trunks (K), value trunks (K)] or K shared
-                    for r in range(target.shape[0] // k_new):
-                        _copy_grow(target[r * k_new + j], src[r * k_src[m] + k], key)
-        if sources is not None and scale_values:  # value heads: keep V = sum_k V_k (module docstring)
-            counts = Counter(s for s in sources if s is not None)
-            for j, source in enumerate(sources):
-                if source is not None:
-                    scale = 1.0 / (counts[source] * len(used))
-                    state["value_net.weight"][j] *= scale
-                    state["value_net.bias"][j] *= scale
+                for new_index, src_index in zip(_slices(axis, k_new, j), _slices(axis, k_src[m], k), strict=True):
+                    _copy_grow(target[new_index], src[src_index], key)
+                    if axis.role == "value" and scale_values:  # keep V = sum_k V_k (module docstring)
+                        target[new_index] *= 1.0 / (counts[source] * len(used))
     new_policy.load_state_dict(state)
 
 
@@ -471,6 +469,7 @@ def _rebuild(
     sources: Sequence[Source] | None,
     env: Any = None,
     scale_values: bool = True,
+    reset_decoder: bool = False,
 ) -> ModelOrPolicy:
     """Build an object like ``template`` holding the primitives ``sources`` of ``items`` (None: a flat copy)."""
     policies = [_policy_of(item, f"models[{i}]") for i, item in enumerate(items)]
@@ -479,6 +478,19 @@ def _rebuild(
     new_space = _observation_space_of(env) if env is not None else old_space
     _check_observation_growth(old_space, new_space)
     updates: dict[str, Any] = {} if sources is None else {"n_primitives": len(sources)}
+    old_actions = policies[0].action_space
+    new_actions = _action_space_of(env) if env is not None else None
+    difference = None if new_actions is None else _action_space_difference(old_actions, new_actions)
+    if difference is not None and not reset_decoder:
+        raise ValueError(
+            f"the new env's action space differs from the model's: {old_actions} vs {new_actions} ({difference}); "
+            "pass reset_decoder=True to re-initialise every primitive's decoder for the new action space"
+        )
+    if difference is not None and sources is None:
+        raise ValueError(f"a flat SB3 policy cannot change its action space ({difference})")
+    if difference is not None and not isinstance(template, BaseAlgorithm):
+        updates["action_space"] = new_actions  # a model takes its env's action space
+    reset_decoder = difference is not None
     if isinstance(template, BaseAlgorithm):
         if env is None:
             env = template.get_env()
@@ -488,7 +500,7 @@ def _rebuild(
         new_policy = new.policy
     else:
         new = new_policy = _new_policy(template, updates, new_space)
-    _fill_parameters(new_policy, policies, sources, scale_values)
+    _fill_parameters(new_policy, policies, sources, scale_values, reset_decoder)
     if sources is not None:  # a primitive copied from a frozen one stays frozen
         frozen_src = [set(frozen_primitives(p)) for p in policies]
         frozen = [j for j, s in enumerate(sources) if s is not None and s[1] in frozen_src[s[0]]]
@@ -503,6 +515,7 @@ def transfer_to_env(
     env: Any,
     primitives: Sequence[int] | None = None,
     scale_values: bool = True,
+    reset_decoder: bool = False,
 ) -> ModelOrPolicy:
     """
     Copy a model's primitives into a new model for another environment (paper §4.2: retrain, AntMaze).
@@ -516,6 +529,9 @@ def transfer_to_env(
     :param primitives: Which primitives to copy, in order, repeats allowed (``[0, 0, 0, 0]``: four copies of
         primitive 0, appendix F); None: all of them
     :param scale_values: Rescale copied value heads so that ``V`` is preserved (module docstring)
+    :param reset_decoder: Allow an env with another action space: every primitive keeps its extractor, trunks,
+        encoder and value head, and gets a freshly initialised decoder (``decoder_net``, ``action_net`` and the
+        Gaussian ``log_std``) for the new action space. Without it a different action space is a ``ValueError``
     :return: A new model of the same class (new optimizer and rollout buffer; ``learn()`` continues)
     """
     policy = _policy_of(model)
@@ -530,10 +546,10 @@ def transfer_to_env(
     )
     if not chosen:
         raise ValueError("primitives must name at least one primitive")
-    return _rebuild(model, [model], [(0, k) for k in chosen], env, scale_values)
+    return _rebuild(model, [model], [(0, k) for k in chosen], env, scale_values, check_bool("reset_decoder", reset_decoder))
 
 
-def combine(*models: Any, env: Any = None, scale_values: bool = True) -> Any:
+def combine(*models: Any, env: Any = None, scale_values: bool = True, reset_decoder: bool = False) -> Any:
     """
     One ensemble of ``K1 + K2 + ...`` primitives from several models / policies (paper §4.2, copy and combine).
 
@@ -543,6 +559,7 @@ def combine(*models: Any, env: Any = None, scale_values: bool = True) -> Any:
     :param models: Models (or policies) with the same action and observation spaces and the same architecture
     :param env: Env of the result (default: the first model's)
     :param scale_values: Rescale the value heads so that ``V`` is the mean of the models' values (module docstring)
+    :param reset_decoder: Allow an ``env`` with another action space (fresh decoders, see :func:`transfer_to_env`)
     :return: A new object of the first one's class
     """
     if len(models) == 1 and isinstance(models[0], (list, tuple)):
@@ -565,7 +582,7 @@ def combine(*models: Any, env: Any = None, scale_values: bool = True) -> Any:
         if diff:
             raise ValueError(f"models must have the same architecture: model {i} differs from model 0 in {diff}")
     sources = [(m, k) for m, policy in enumerate(policies) for k in range(policy.n_primitives)]
-    return _rebuild(models[0], models, sources, env, scale_values)
+    return _rebuild(models[0], models, sources, env, scale_values, check_bool("reset_decoder", reset_decoder))
 
 
 def add_primitives(
@@ -584,9 +601,8 @@ def add_primitives(
     :return: A new object of the same class with ``K + len(copies) + n_fresh`` primitives
     """
     policy = _ensemble_of(model)
-    if isinstance(n_fresh, bool) or not isinstance(n_fresh, (int, np.integer)) or n_fresh < 0:
-        raise ValueError(f"n_fresh must be an integer >= 0, got {n_fresh!r}")
-    copied = _check_indices(list(copies), policy.n_primitives, "copies", allow_repeats=True)
+    n_fresh = check_int("n_fresh", n_fresh, minimum=0)
+    copied = _check_indices(copies, policy.n_primitives, "copies", allow_repeats=True) if len(np.atleast_1d(copies)) else []
     if n_fresh == 0 and not copied:
         raise ValueError("add_primitives needs n_fresh >= 1 or at least one index in copies")
     sources: list[Source] = [(0, k) for k in range(policy.n_primitives)] + [(0, k) for k in copied] + [None] * int(n_fresh)

@@ -175,7 +175,7 @@ def test_information_terms_lower_costs():
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=20, learning_rate=3e-3, vf_coef=0.0, seed=0,
                 beta_ind=1.0, beta_reg=1.0, ent_coef=0.0, policy_kwargs=dict(n_primitives=2, latent_dim=4))  # fmt: skip
     with th.no_grad():
-        model.policy.encoder_mean.weight.mul_(300)  # start with large costs
+        model.policy.ensemble.encoder.weight[..., : model.policy.latent_dim].mul_(300)  # start with large costs (mean)
     obs = model.policy.obs_to_tensor(np.stack([env.observation_space.sample() for _ in range(64)]))[0]
     before = model.policy.primitive_weights(obs)[0].sum(-1).mean().item()
     model.learn(256)

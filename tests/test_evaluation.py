@@ -75,7 +75,7 @@ def test_evaluate_success_usage_follows_the_acting_primitive():
     model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, policy_kwargs=dict(n_primitives=4, net_arch=[16]), device="cpu")
     # primitive 2's encoder mean far from 0: the largest KL, so it holds almost all of alpha = softmax(L) and acts
     with th.no_grad():
-        model.policy.encoder_mean.bias[2].fill_(6.0)
+        model.policy.ensemble.encoder.bias[2, : model.policy.latent_dim].fill_(6.0)  # mean of primitive 2
     for deterministic in (True, False):
         result = evaluate_success(model, env, n_episodes=2, deterministic=deterministic)
         assert result.usage is not None

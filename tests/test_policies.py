@@ -16,6 +16,7 @@ from stable_baselines3.common.envs import (
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsembleCnnPolicy, InfoBottleneckEnsemblePolicy
 from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.ensemble import PrimitiveAxis
 from sb3_primitives.losses import (
     a2c_surrogate,
     information_terms,
@@ -38,13 +39,18 @@ def make_policy(env: gym.Env, **kwargs) -> InfoBottleneckEnsemblePolicy:
     return InfoBottleneckEnsemblePolicy(env.observation_space, env.action_space, lambda _: 1e-3, **kwargs)
 
 
-def per_primitive_parameters(policy: InfoBottleneckEnsemblePolicy) -> dict[str, th.Tensor]:
-    """Parameters stacked over primitives (leading axis K); the shared gate is not one of them."""
-    k = policy.n_primitives
+def by_primitive(tensor: th.Tensor, axis: PrimitiveAxis, k: int) -> th.Tensor:
+    """``tensor`` with its primitives on the first axis: ``(K, groups, ...)``."""
+    return tensor.unflatten(axis.dim, (axis.groups, k)).movedim(axis.dim + 1, 0)
+
+
+def per_primitive_parameters(policy: InfoBottleneckEnsemblePolicy) -> dict[str, tuple[th.Tensor, PrimitiveAxis]]:
+    """Parameters that belong to primitives (declared axis, not the learned gate), with their axis."""
+    axes = policy.primitive_axes()
     return {
-        name: p
+        name: (p, axes[name])
         for name, p in policy.named_parameters()
-        if not name.startswith("gate_") and p.shape[0] == k
+        if axes[name] is not None and axes[name].role != "gate"
     }
 
 
@@ -178,12 +184,13 @@ def test_isolated_gradients(selection: str, gating: str):
     policy.zero_grad()
     loss.backward()
     moved = 0
-    for name, param in per_primitive_parameters(policy).items():
+    for name, (param, axis) in per_primitive_parameters(policy).items():
         if param.grad is None:
             continue
-        others = th.cat([param.grad[:j], param.grad[j + 1 :]])
+        grad = by_primitive(param.grad, axis, 4)
+        others = th.cat([grad[:j], grad[j + 1 :]])
         assert others.abs().max() == 0, f"{name}: a primitive other than {j} received gradient"
-        moved += int(param.grad[j].abs().max() > 0)
+        moved += int(grad[j].abs().max() > 0)
     assert moved > 0, "primitive j received no gradient"
 
 
@@ -240,10 +247,11 @@ def test_info_costs_stay_finite():
     env = gym.make("CartPole-v1")
     policy = make_policy(env, n_primitives=2)
     with th.no_grad():
-        for param in policy.encoder_log_std.parameters():
-            param.fill_(1e4)
-        for param in policy.encoder_mean.parameters():
-            param.fill_(1e3)
+        d = policy.latent_dim
+        policy.ensemble.encoder.weight[..., d:].fill_(1e4)  # log-std
+        policy.ensemble.encoder.bias[..., d:].fill_(1e4)
+        policy.ensemble.encoder.weight[..., :d].fill_(1e3)  # mean
+        policy.ensemble.encoder.bias[..., :d].fill_(1e3)
     obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(8)]))
     outputs = policy.primitive_forward(obs, policy.sample_noise(8))
     assert th.isfinite(outputs.info_costs).all() and th.isfinite(outputs.log_alpha).all()

@@ -175,8 +175,8 @@ def test_add_copies_preserves_behaviour_and_fresh_primitives_are_new():
         th.testing.assert_close(new.info_costs[:, 2], old.info_costs[:, 1])
         th.testing.assert_close(new.values[:, 1], old.values[:, 1] / 2)  # primitive 1 and its copy share its head
         th.testing.assert_close(new.values[:, 0], old.values[:, 0])
-    fresh_weight = grown.policy.pi_net[0].weight[3]
-    assert not any(th.equal(fresh_weight, w) for w in model.policy.pi_net[0].weight)
+    fresh_weight = grown.policy.ensemble.trunk[0].weight[3]  # policy trunk of the fresh primitive
+    assert not any(th.equal(fresh_weight, w) for w in model.policy.ensemble.trunk[0].weight)
     grown.learn(32)
 
 
@@ -229,11 +229,11 @@ def test_transfer_grows_observation_with_identical_actions(policy_kwargs, tmp_pa
     old_state, state = model.policy.state_dict(), grown.policy.state_dict()
     grown_keys = [key for key in state if key.endswith("weight") and state[key].shape[1:] != old_state[key].shape[1:]]
     assert grown_keys
-    new_part = {key: state[key].narrow(-1 if "features" in key else 1, 3, 2).clone() for key in grown_keys}
+    new_part = {key: state[key].narrow(-1 if "extractor" in key else 1, 3, 2).clone() for key in grown_keys}
     assert all(th.count_nonzero(part) == 0 for part in new_part.values())
     grown.learn(64)
     state = grown.policy.state_dict()
-    assert all(th.count_nonzero(state[key].narrow(-1 if "features" in key else 1, 3, 2)) > 0 for key in grown_keys)
+    assert all(th.count_nonzero(state[key].narrow(-1 if "extractor" in key else 1, 3, 2)) > 0 for key in grown_keys)
 
 
 def test_transfer_flat_sb3_model_grows_observation():
@@ -272,13 +272,15 @@ def test_transfer_policy_to_observation_space():
 
 # --- freezing -------------------------------------------------------------------------------------------------------
 def primitive_slices(policy, indices):
-    return {
-        name: param.detach()[indices].clone()
-        for name, param in policy.named_parameters()
-        if name.startswith(
-            ("pi_net", "vf_net", "encoder", "decoder", "action_net", "value_net", "log_std", "features_extractor")
-        )
-    }
+    """Every slice of the primitives ``indices``, by the axes the ensemble declares (the learned gate is no one's)."""
+    axes, k = policy.primitive_axes(), policy.n_primitives
+    slices = {}
+    for name, param in policy.named_parameters():
+        axis = axes[name]
+        if axis is not None and axis.role != "gate":
+            slices[name] = param.detach().unflatten(axis.dim, (axis.groups, k)).movedim(axis.dim + 1, 0)[indices].clone()
+    assert slices
+    return slices
 
 
 @pytest.mark.parametrize("algo", [PPO, A2C])
@@ -323,7 +325,7 @@ def test_frozen_primitives_do_not_move_during_learn(algo, tmp_path):
 
 def test_frozen_slices_have_zero_gradients_and_survive_momentum():
     policy = make_ppo(n_primitives=2).policy
-    weight = policy.pi_net[0].weight
+    weight = policy.ensemble.trunk[0].weight  # rows [0, K): policy trunks
 
     def backward() -> None:
         policy.optimizer.zero_grad()
@@ -407,7 +409,87 @@ def test_remove_every_primitive_and_out_of_range_raise():
         remove_primitives(model, [0, 0])
     with pytest.raises(ValueError, match="n_fresh"):
         add_primitives(model)
-    with pytest.raises(TypeError, match="ints"):
+    with pytest.raises(TypeError, match="integers"):
         freeze_primitives(model, ["0"])
     with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
         freeze_primitives(sb3.PPO("MlpPolicy", "CartPole-v1"), [0])
+
+
+# --- action spaces (issue 15, case 4) ---------------------------------------------------------------------------------
+class ActionSpaceEnv(gym.Env):
+    """CartPole's observation space with any action space (for transfer checks)."""
+
+    def __init__(self, action_space: spaces.Space):
+        self.observation_space = gym.make("CartPole-v1").observation_space
+        self.action_space = action_space
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return self.observation_space.sample() * 0, {}
+
+    def step(self, action):
+        return self.observation_space.sample() * 0, 1.0, False, False, {}
+
+
+@pytest.mark.parametrize(
+    "old, new, difference",
+    [
+        (spaces.Discrete(2), spaces.Discrete(3), "n = 2 vs 3"),
+        (spaces.MultiDiscrete([2, 3]), spaces.MultiDiscrete([3, 2]), "nvec"),
+        (spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (3,)), "shape"),
+        (spaces.Discrete(2), spaces.Box(-1, 1, (2,)), "Discrete vs Box"),
+    ],
+)
+def test_transfer_refuses_another_action_space(old, new, difference):
+    model = make_ppo(ActionSpaceEnv(old))
+    with pytest.raises(ValueError, match=difference) as error:
+        transfer_to_env(model, ActionSpaceEnv(new))
+    assert "reset_decoder=True" in str(error.value)
+    with pytest.raises(ValueError, match="reset_decoder"):
+        combine(model, model, env=ActionSpaceEnv(new))
+
+
+def test_transfer_with_reset_decoder_keeps_encoders():
+    model = make_ppo(ActionSpaceEnv(spaces.Discrete(2)))
+    perturb(model.policy)
+    moved = transfer_to_env(model, ActionSpaceEnv(spaces.Box(-1, 1, (3,))), reset_decoder=True)
+    assert isinstance(moved.action_space, spaces.Box) and moved.policy.n_primitives == model.policy.n_primitives
+    obs = random_obs(model.observation_space)
+    with th.no_grad():
+        old, new = model.policy.primitive_forward(obs), moved.policy.primitive_forward(obs)
+    th.testing.assert_close(new.info_costs, old.info_costs)  # encoders, trunks and values carried over
+    th.testing.assert_close(new.values, old.values)
+    assert new.action_params.shape[-1] == 3
+    old_state, new_state = model.policy.state_dict(), moved.policy.state_dict()
+    assert not any(key.startswith("ensemble.action_net") and th.equal(new_state[key], old_state[key]) for key in old_state)
+    moved.learn(32)
+
+
+def test_primitive_indices_accept_numpy_and_single_ints():
+    model = make_ppo(n_primitives=3)
+    freeze_primitives(model, np.array([0, 2]))
+    assert frozen_primitives(model) == [0, 2]
+    assert add_primitives(model, copies=1).policy.n_primitives == 4
+    assert add_primitives(model, copies=np.int64(2)).policy.n_primitives == 4
+    with pytest.raises(ValueError, match="copies"):
+        add_primitives(model, copies=[True])
+
+
+def test_every_parameter_has_a_declared_primitive_axis():
+    """transfer and freezing read the declaration; a parameter or buffer without one is an error, not 'shared'."""
+    for policy_kwargs in (
+        {},
+        dict(net_arch=dict(pi=[8], vf=[4]), gating="learned", share_features_extractor=False),
+        dict(features_extractor_class=SmallMlpExtractor, share_primitive_trunk=True, decoder_net_arch=[4]),
+    ):
+        for env in ("CartPole-v1", "Pendulum-v1"):
+            policy = make_ppo(env, **policy_kwargs).policy
+            axes = policy.primitive_axes()
+            assert set(axes) == set(policy.state_dict())
+            for key, axis in axes.items():
+                if axis is not None:
+                    assert policy.state_dict()[key].shape[axis.dim] == axis.groups * policy.n_primitives, key
+    policy = make_ppo().policy
+    policy.ensemble.extra = nn.Linear(2, 2)  # a module added without a declaration
+    with pytest.raises(RuntimeError, match="no declared primitive axis"):
+        policy.primitive_axes()

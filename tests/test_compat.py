@@ -1,0 +1,55 @@
+"""Models saved by sb3-primitives 0.1.0 load (their state dicts are converted), and the copied SB3 code is guarded."""
+
+import hashlib
+import inspect
+import json
+import pathlib
+
+import numpy as np
+import pytest
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+from sb3_primitives import A2C, PPO
+from sb3_primitives.on_policy import SB3_SOURCE_HASHES, SB3_VERSION
+
+DATA = pathlib.Path(__file__).parent / "data"
+
+
+@pytest.mark.parametrize(
+    "algo, name, key", [(PPO, "ppo_cartpole_v0_1_0", "cartpole"), (A2C, "a2c_pendulum_v0_1_0", "pendulum")]
+)
+def test_load_v0_1_0_model(algo, name, key, tmp_path):
+    """Two layouts: default (trunks fused on load) and pi / vf of different sizes with a learned gate, unshared extractors."""
+    expected = json.loads((DATA / "v0_1_0_expected.json").read_text())[key]
+    with pytest.warns(UserWarning, match="0.1.0"):
+        model = algo.load(DATA / f"{name}.zip")
+    obs = np.asarray(expected["obs"], dtype=np.float32)
+    actions, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actions, np.asarray(expected["actions"]), rtol=1e-5, atol=1e-6)
+    with th.no_grad():
+        values = model.policy.predict_values(th.as_tensor(obs)).squeeze(-1).numpy()
+    np.testing.assert_allclose(values, np.asarray(expected["values"]), rtol=1e-5, atol=1e-5)
+    model.save(tmp_path / "new.zip")  # the new layout, loaded without a warning
+    reloaded = algo.load(tmp_path / "new.zip")
+    np.testing.assert_allclose(reloaded.predict(obs, deterministic=True)[0], actions)
+
+
+def _source_hash(function) -> str:
+    return hashlib.sha256(inspect.getsource(function).encode()).hexdigest()[:16]
+
+
+def test_copied_sb3_code_matches_installed_sb3():
+    """on_policy.py reproduces SB3's collect_rollouts and PPO.train: an SB3 upgrade that changes them must be noticed."""
+    sources = {
+        "OnPolicyAlgorithm.collect_rollouts": OnPolicyAlgorithm.collect_rollouts,
+        "PPO.train": sb3.PPO.train,
+        "A2C.train": sb3.A2C.train,
+        "BasePolicy.predict": sb3.common.policies.BasePolicy.predict,
+    }
+    changed = [name for name, function in sources.items() if _source_hash(function) != SB3_SOURCE_HASHES[name]]
+    assert not changed, (
+        f"stable-baselines3 {sb3.__version__} changed {changed} (the copies follow {SB3_VERSION}): port the changes into "
+        "sb3_primitives/on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
+    )
