@@ -14,20 +14,12 @@ function                               shows                                    
                                        seeds, one curve per method
 =====================================  ==============================================================  ==============
 
-Inputs: the usage records of :class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``),
-the per-step record of :func:`~sb3_primitives.callbacks.evaluate_usage` (``usage_eval.npz``), and run folders.
-
-Run-folder convention for learning curves: ``ROOT/<method>/<seed>/`` (e.g. ``runs/primitives/0``, ``runs/ppo/1``);
-inside a seed folder (or below it) the curve is read from the first source found, in this order:
-
-1. ``evaluations.npz`` (SB3's ``EvalCallback``): ``successes`` (success rate) or ``results`` (mean return),
-2. ``progress.csv`` (SB3's logger): ``eval/success_rate``, ``rollout/success_rate`` / ``eval/mean_reward``,
-   ``rollout/ep_rew_mean`` against ``time/total_timesteps``,
-3. ``*monitor.csv`` (SB3's ``Monitor``; success needs ``info_keywords=("is_success",)``): per-episode values against
-   cumulated episode lengths, smoothed by a moving average over ``window`` episodes.
-
-Seeds are interpolated on a common grid of frames (the range all seeds cover); the band is the normal 95% interval of
-the mean over seeds (``mean +- 1.96 std / sqrt(n)``).
+This module only draws. Its inputs are read and summarised elsewhere: the usage records of
+:class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
+:func:`~sb3_primitives.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
+the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. The data
+functions that used to live here (``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``,
+``spatial_usage``, ``task_boundaries``, ``usage_per_task``) are re-exported, so their old import path keeps working.
 
 Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for.
 """
@@ -35,9 +27,6 @@ Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure 
 from __future__ import annotations
 
 import argparse
-import csv
-import glob
-import json
 import os
 import sys
 from collections.abc import Sequence
@@ -50,32 +39,34 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Patch
-from stable_baselines3.common.monitor import get_monitor_files
 
-from sb3_primitives.callbacks import EVAL_FILE, USAGE_FILE, UsageEvaluation, load_usage
+from sb3_primitives.checks import check_choice, check_int
+from sb3_primitives.logs import METRICS, has_curve, is_runs_root, learning_curves, load_curve, read_monitor, read_progress
+from sb3_primitives.usage import (
+    EVAL_FILE,
+    PHASES,
+    USAGE_FILE,
+    USAGE_KEYS,
+    Records,
+    UsageEvaluation,
+    load_evaluation,
+    load_usage,
+    spatial_usage,
+    task_boundaries,
+    usage_over_training,
+    usage_per_task,
+)
 
-USAGE_KEYS = ("usage", "alpha", "info_cost")
 EMBEDDING_METHODS = ("pca", "tsne")
 EMBEDDING_KINDS = ("states", "goals", "actions")
-METRICS = ("success", "reward")
-SOURCES = ("auto", "evaluations", "progress", "monitor")
-Z_95 = 1.959963984540054
-
-Records = Sequence[dict[str, Any]] | str
 
 
 # --- helpers -------------------------------------------------------------------------------------------------------
 def primitive_colors(n_primitives: int) -> list[tuple[float, float, float]]:
     """:return: one RGB colour per primitive (matplotlib's ``tab10``, ``tab20`` beyond 10), shared by all figures."""
-    if isinstance(n_primitives, bool) or not isinstance(n_primitives, (int, np.integer)) or n_primitives < 1:
-        raise ValueError(f"n_primitives must be an integer >= 1, got {n_primitives!r}")
+    check_int("n_primitives", n_primitives, minimum=1)
     cmap = plt.get_cmap("tab10" if n_primitives <= 10 else "tab20")
     return [tuple(float(c) for c in cmap(i % cmap.N)[:3]) for i in range(n_primitives)]  # type: ignore[misc]
-
-
-def _check_choice(name: str, value: Any, allowed: Sequence[str]) -> None:
-    if value not in allowed:
-        raise ValueError(f"{name} must be one of {tuple(allowed)}, got {value!r}")
 
 
 def _save(fig: plt.Figure, path: str, dpi: int) -> str:
@@ -85,47 +76,6 @@ def _save(fig: plt.Figure, path: str, dpi: int) -> str:
     fig.savefig(path, dpi=dpi)  # no bbox_inches="tight": the PNG is figsize * dpi pixels
     plt.close(fig)
     return path
-
-
-def _records(records: Records, phase: str) -> list[dict[str, Any]]:
-    _check_choice("phase", phase, ("train", "eval"))
-    if isinstance(records, (str, os.PathLike)):
-        records = load_usage(os.fspath(records))
-    selected = [r for r in records if r.get("phase", "train") == phase]
-    if not selected:
-        raise ValueError(
-            f"records: no record with phase={phase!r} (phases present: {sorted({r.get('phase') for r in records})})"
-        )
-    return selected
-
-
-def _evaluation(evaluation: UsageEvaluation | str) -> UsageEvaluation:
-    if isinstance(evaluation, (str, os.PathLike)):
-        return UsageEvaluation.load(os.fspath(evaluation))
-    if not isinstance(evaluation, UsageEvaluation):
-        raise TypeError(f"evaluation must be a UsageEvaluation or a path to its .npz, got {type(evaluation).__name__}")
-    return evaluation
-
-
-def _timeline(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One record per time step: a multi-task rollout writes one record per task and an aggregate (task None)."""
-    by_time: dict[int, list[dict[str, Any]]] = {}
-    for r in records:
-        by_time.setdefault(r["timesteps"], []).append(r)
-    out = []
-    for group in by_time.values():
-        aggregate = [r for r in group if r.get("task") is None]
-        out.append(aggregate[-1] if aggregate and len(group) > 1 else group[-1])
-    return sorted(out, key=lambda r: r["timesteps"])
-
-
-def _matrix(records: list[dict[str, Any]], key: str) -> np.ndarray:
-    """``(n_records, K)`` values of ``key``; records with fewer primitives are padded with 0."""
-    k = max(r["n_primitives"] for r in records)
-    values = np.zeros((len(records), k))
-    for i, r in enumerate(records):
-        values[i, : len(r[key])] = r[key]
-    return values
 
 
 # --- usage over training and per task --------------------------------------------------------------------------
@@ -151,18 +101,11 @@ def plot_usage_over_training(
     :param dpi: Dots per inch
     :return: ``path``
     """
-    _check_choice("key", key, USAGE_KEYS)
+    check_choice("key", key, USAGE_KEYS)
     if isinstance(records, (str, os.PathLike)):
         records = load_usage(os.fspath(records))
     boundaries = task_boundaries(records)
-    selected = _records(records, phase)
-    if task is not None:
-        selected = [r for r in selected if r.get("task") == task]
-        if not selected:
-            raise ValueError(f"task: no {phase} record with task={task!r}")
-    selected = _timeline(selected)
-    steps = np.array([r["timesteps"] for r in selected], dtype=np.float64)
-    values = _matrix(selected, key)
+    steps, values = usage_over_training(records, key, phase, task)
     colors = primitive_colors(values.shape[1])
     labels = [f"primitive {i}" for i in range(values.shape[1])]
     fig, ax = plt.subplots(figsize=figsize)
@@ -190,56 +133,6 @@ def plot_usage_over_training(
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
-
-
-def task_boundaries(records: Records) -> list[tuple[float, str]]:
-    """
-    Where the task label of a continual run changes, from all its records (training and evaluation).
-
-    :param records: Usage records or the path of ``primitive_usage.jsonl``
-    :return: ``(frame, task)`` for each segment of one task, in order: the first starts at the first record, the
-        others halfway between the last record of the previous task and the first of the new one. Empty when no
-        record has a task label
-    """
-    if isinstance(records, (str, os.PathLike)):
-        records = load_usage(os.fspath(records))
-    timeline = [r for r in _timeline(list(records)) if r.get("task") is not None]
-    out: list[tuple[float, str]] = []
-    for previous, record in zip([None, *timeline[:-1]], timeline):
-        if previous is None:
-            out.append((float(record["timesteps"]), str(record["task"])))
-        elif record["task"] != previous["task"]:
-            out.append((0.5 * (previous["timesteps"] + record["timesteps"]), str(record["task"])))
-    return out
-
-
-def usage_per_task(
-    records: Records, key: str = "usage", phase: str = "train", last: int | None = None
-) -> dict[str, np.ndarray]:
-    """
-    Mean of ``key`` per task, weighted by the records' step counts.
-
-    :param records: Usage records or the path of ``primitive_usage.jsonl``
-    :param key: ``"usage"``, ``"alpha"`` or ``"info_cost"``
-    :param phase: ``"train"`` or ``"eval"``
-    :param last: Only the last ``last`` records of each task (e.g. the end of its training), or None for all
-    :return: task label (``"all"`` when unlabelled) -> ``(K,)`` values, in order of first appearance
-    """
-    _check_choice("key", key, USAGE_KEYS)
-    if last is not None and (isinstance(last, bool) or not isinstance(last, (int, np.integer)) or last < 1):
-        raise ValueError(f"last must be None or an integer >= 1, got {last!r}")
-    selected = _records(records, phase)
-    labelled = [r for r in selected if r.get("task") is not None]
-    selected = labelled or selected
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for r in selected:
-        groups.setdefault(str(r.get("task") or "all"), []).append(r)
-    out = {}
-    for label, group in groups.items():
-        group = group[-last:] if last is not None else group
-        weights = np.array([r["n_steps"] for r in group], dtype=np.float64)
-        out[label] = (_matrix(group, key) * weights[:, None]).sum(0) / weights.sum()
-    return out
 
 
 def plot_usage_per_task(
@@ -284,29 +177,6 @@ def plot_usage_per_task(
 
 
 # --- where each primitive acts --------------------------------------------------------------------------------
-def spatial_usage(evaluation: UsageEvaluation | str) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Count, for every grid cell, how often each primitive acted there.
-
-    :param evaluation: A :class:`~sb3_primitives.callbacks.UsageEvaluation` with positions, or its ``.npz``
-    :return: ``counts`` ``(rows, cols, K)`` and the wall mask ``(rows, cols)`` (all False when unknown)
-    """
-    evaluation = _evaluation(evaluation)
-    if evaluation.positions is None:
-        raise ValueError("evaluation has no grid positions: the env exposes neither agent_pos (MiniGrid) nor cells/state")
-    positions = np.asarray(evaluation.positions, dtype=np.int64)
-    shape = tuple(positions.max(0) + 1)
-    walls = evaluation.walls
-    if walls is not None:
-        shape = (max(shape[0], walls.shape[0]), max(shape[1], walls.shape[1]))
-    counts = np.zeros((*shape, evaluation.n_primitives))
-    np.add.at(counts, (positions[:, 0], positions[:, 1], evaluation.chosen), 1)
-    mask = np.zeros(shape, dtype=bool)
-    if walls is not None:
-        mask[: walls.shape[0], : walls.shape[1]] = walls
-    return counts, mask
-
-
 def plot_spatial_usage(
     evaluation: UsageEvaluation | str,
     path: str,
@@ -317,7 +187,7 @@ def plot_spatial_usage(
     Map of the grid, each visited cell coloured by the primitive that acted most often there, faded by that
     primitive's share of the cell's steps; walls dark grey, unvisited cells white (the "spatial decomposition").
 
-    :param evaluation: A :class:`~sb3_primitives.callbacks.UsageEvaluation` with positions (MiniGrid, Four-rooms)
+    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` with positions (MiniGrid, Four-rooms)
     :param path: PNG to write
     :param figsize: Figure size (inches); default: 3.5 inches high, as wide as the grid needs plus the legend
     :param dpi: Dots per inch
@@ -357,7 +227,7 @@ def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
     :param seed: Random seed of t-SNE
     :return: ``(N, 2)`` coordinates (a missing second component, D = 1 or constant data, is 0)
     """
-    _check_choice("method", method, EMBEDDING_METHODS)
+    check_choice("method", method, EMBEDDING_METHODS)
     x = np.asarray(x, dtype=np.float64)
     if x.ndim != 2 or x.shape[0] < 2:
         raise ValueError(f"x must have shape (N, D) with N >= 2, got {x.shape}")
@@ -393,7 +263,7 @@ def plot_embedding(
     probabilities (a discrete action alone embeds to a handful of points). Kinds the record lacks (no goals) are
     skipped.
 
-    :param evaluation: A :class:`~sb3_primitives.callbacks.UsageEvaluation` or its ``.npz``
+    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` or its ``.npz``
     :param path: PNG to write
     :param kinds: Any of ``"states"``, ``"goals"``, ``"actions"``, one panel each
     :param method: ``"pca"`` or ``"tsne"`` (scikit-learn)
@@ -403,12 +273,11 @@ def plot_embedding(
     :param dpi: Dots per inch
     :return: ``path``
     """
-    evaluation = _evaluation(evaluation)
-    _check_choice("method", method, EMBEDDING_METHODS)
+    evaluation = load_evaluation(evaluation)
+    check_choice("method", method, EMBEDDING_METHODS)
     if isinstance(kinds, str) or not kinds or any(k not in EMBEDDING_KINDS for k in kinds):
         raise ValueError(f"kinds must be a non-empty sequence of {EMBEDDING_KINDS}, got {kinds!r}")
-    if isinstance(max_points, bool) or not isinstance(max_points, (int, np.integer)) or max_points < 2:
-        raise ValueError(f"max_points must be an integer >= 2, got {max_points!r}")
+    check_int("max_points", max_points, minimum=2)
     discrete = evaluation.actions.ndim == 1 or np.issubdtype(evaluation.actions.dtype, np.integer)
     data = dict(
         states=evaluation.observations,
@@ -440,157 +309,6 @@ def plot_embedding(
 
 
 # --- learning curves ------------------------------------------------------------------------------------------------
-def _find(folder: str, pattern: str) -> list[str]:
-    return sorted(glob.glob(os.path.join(glob.escape(folder), "**", pattern), recursive=True))
-
-
-def _float(value: str | None) -> float:
-    try:
-        return float(value) if value not in (None, "") else np.nan
-    except ValueError:  # "True" / "False" (is_success written by Monitor)
-        return {"true": 1.0, "false": 0.0}.get(str(value).lower(), np.nan)
-
-
-def read_progress(path: str) -> dict[str, np.ndarray]:
-    """
-    Read SB3's ``progress.csv`` (written by its logger's CSV format; empty cells are NaN).
-
-    :param path: The file
-    :return: column -> values
-    """
-    with open(path, newline="", encoding="utf-8") as file:
-        rows = list(csv.DictReader(file))
-    columns = rows[0].keys() if rows else []
-    return {c: np.array([_float(r.get(c)) for r in rows]) for c in columns}
-
-
-def read_monitor(folder: str) -> dict[str, np.ndarray]:
-    """
-    Read and merge the ``*monitor.csv`` files of SB3's ``Monitor`` in a folder (one per env), in the order the
-    episodes ended.
-
-    :param folder: The folder
-    :return: column -> per-episode values (``r``, ``l``, ``t`` and the ``info_keywords``, e.g. ``is_success``)
-    """
-    rows: list[dict[str, float]] = []
-    for name in get_monitor_files(folder):
-        with open(name, newline="", encoding="utf-8") as file:
-            header = json.loads(file.readline()[1:])
-            for row in csv.DictReader(file):
-                values = {k: _float(v) for k, v in row.items()}
-                values["t"] += float(header.get("t_start", 0.0))
-                rows.append(values)
-    rows.sort(key=lambda r: r["t"])
-    columns = rows[0].keys() if rows else ["r", "l", "t"]
-    return {c: np.array([r.get(c, np.nan) for r in rows]) for c in columns}
-
-
-def load_curve(run_dir: str, metric: str = "success", source: str = "auto", window: int = 20) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Read one run's learning curve (see the module docstring for the sources and their order).
-
-    :param run_dir: A seed folder
-    :param metric: ``"success"`` (success rate) or ``"reward"`` (episode return)
-    :param source: ``"auto"`` (first found), ``"evaluations"``, ``"progress"`` or ``"monitor"``
-    :param window: Moving-average window (episodes) of monitor curves
-    :return: frames and values, both ``(n,)``
-    """
-    _check_choice("metric", metric, METRICS)
-    _check_choice("source", source, SOURCES)
-    if not os.path.isdir(run_dir):
-        raise FileNotFoundError(f"run_dir: {run_dir!r} is not a folder")
-    if source in ("auto", "evaluations"):
-        for file in _find(run_dir, "evaluations.npz"):
-            with np.load(file) as data:
-                key = "successes" if metric == "success" else "results"
-                if key in data.files and len(data[key]) > 0 and np.size(data[key][0]) > 0:
-                    return data["timesteps"].astype(np.float64), data[key].reshape(len(data[key]), -1).mean(1)
-    if source in ("auto", "progress"):
-        columns = (
-            ("eval/success_rate", "rollout/success_rate")
-            if metric == "success"
-            else ("eval/mean_reward", "rollout/ep_rew_mean")
-        )
-        for file in _find(run_dir, "progress.csv"):
-            progress = read_progress(file)
-            for column in columns:
-                if column in progress and "time/total_timesteps" in progress:
-                    x, y = progress["time/total_timesteps"], progress[column]
-                    valid = ~(np.isnan(x) | np.isnan(y))
-                    if valid.any():
-                        return x[valid], y[valid]
-    if source in ("auto", "monitor") and _find(run_dir, "*monitor.csv"):
-        folder = sorted({os.path.dirname(f) for f in _find(run_dir, "*monitor.csv")})[0]
-        monitor = read_monitor(folder)
-        column = "is_success" if metric == "success" else "r"
-        if column not in monitor:
-            raise ValueError(f"{folder}: monitor.csv has no is_success column (Monitor(info_keywords=('is_success',)))")
-        x, y = np.cumsum(monitor["l"]), monitor[column]
-        if len(x) >= window > 1:  # moving average over the last `window` episodes
-            x, y = x[window - 1 :], np.convolve(y, np.ones(window) / window, mode="valid")
-        return x, y
-    raise FileNotFoundError(f"run_dir: no {metric} curve in {run_dir!r} (source={source!r})")
-
-
-def learning_curves(
-    root: str,
-    metric: str = "success",
-    source: str = "auto",
-    methods: Sequence[str] | None = None,
-    n_points: int = 100,
-    window: int = 20,
-) -> dict[str, dict[str, np.ndarray]]:
-    """
-    Mean and 95% band over seeds of every method under ``root`` (``ROOT/<method>/<seed>/``); a single run's folder
-    (one that holds a curve source itself) gives one method of one seed.
-
-    :param root: The root folder
-    :param metric: ``"success"`` or ``"reward"``
-    :param source: See :func:`load_curve`
-    :param methods: Methods to read (default: every sub-folder with at least one readable seed)
-    :param n_points: Size of the common grid of frames
-    :param window: Moving-average window of monitor curves
-    :return: method -> ``frames``, ``mean``, ``low``, ``high`` (``(n_points,)``) and ``n_seeds``
-    """
-    if not os.path.isdir(root):
-        raise FileNotFoundError(f"root: {root!r} is not a folder")
-    if isinstance(n_points, bool) or not isinstance(n_points, (int, np.integer)) or n_points < 2:
-        raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
-    groups: dict[str, list[str]] = {}
-    if methods is None and not _is_runs_root(root) and _has_curve(root):
-        groups[os.path.basename(os.path.normpath(root))] = [root]  # a single run: one method, one seed
-    else:
-        names = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))) if methods is None else methods
-        for method in names:
-            folder = os.path.join(root, method)
-            if not os.path.isdir(folder):
-                raise FileNotFoundError(f"methods: {method!r} is not a folder of {root!r}")
-            groups[method] = [
-                os.path.join(folder, d) for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))
-            ]
-    out = {}
-    for method, run_dirs in groups.items():
-        curves = []
-        for run_dir in run_dirs:
-            try:
-                curves.append(load_curve(run_dir, metric, source, window))
-            except (FileNotFoundError, ValueError):
-                if methods is not None:
-                    raise
-        curves = [(x, y) for x, y in curves if len(x) > 0]
-        if not curves:
-            continue
-        start, stop = max(x[0] for x, _ in curves), min(x[-1] for x, _ in curves)
-        frames = np.linspace(start, stop, n_points) if stop > start else np.array([start, start])
-        values = np.stack([np.interp(frames, x, y) for x, y in curves])
-        mean = values.mean(0)
-        half = Z_95 * values.std(0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
-        out[method] = dict(frames=frames, mean=mean, low=mean - half, high=mean + half, n_seeds=np.array(len(curves)))
-    if not out:
-        raise FileNotFoundError(f"root: no method folder with a readable {metric} curve in {root!r} (ROOT/<method>/<seed>/)")
-    return out
-
-
 def plot_learning_curves(
     root: str,
     path: str,
@@ -634,25 +352,6 @@ def plot_learning_curves(
 
 
 # --- everything a log folder has data for, and the command line ---------------------------------------------------
-CURVE_FILES = ("evaluations.npz", "progress.csv", "*monitor.csv")
-
-
-def _has_curve(folder: str) -> bool:
-    return any(_find(folder, pattern) for pattern in CURVE_FILES)
-
-
-def _is_runs_root(root: str) -> bool:
-    """Whether ``root`` is laid out as ``ROOT/<method>/<seed>/`` with a curve source in some seed folder."""
-    for method in os.listdir(root):
-        folder = os.path.join(root, method)
-        if os.path.isdir(folder):
-            for seed in os.listdir(folder):
-                sub = os.path.join(folder, seed)
-                if os.path.isdir(sub) and _has_curve(sub):
-                    return True
-    return False
-
-
 def plot_log_dir(
     log_dir: str,
     out_dir: str | None = None,
@@ -679,7 +378,7 @@ def plot_log_dir(
     usage_file = os.path.join(log_dir, USAGE_FILE)
     if os.path.isfile(usage_file):
         records = load_usage(usage_file)
-        for phase in ("train", "eval"):
+        for phase in PHASES:
             if any(r.get("phase", "train") == phase for r in records):
                 suffix = "" if phase == "train" else "_eval"
                 written.append(
@@ -696,7 +395,7 @@ def plot_log_dir(
         if evaluation.positions is not None:
             written.append(plot_spatial_usage(evaluation, os.path.join(out_dir, "spatial_usage.png"), dpi=dpi))
         written.append(plot_embedding(evaluation, os.path.join(out_dir, "embedding.png"), method=method, dpi=dpi))
-    if _is_runs_root(log_dir) or _has_curve(log_dir):
+    if is_runs_root(log_dir) or has_curve(log_dir):
         try:
             written.append(plot_learning_curves(log_dir, os.path.join(out_dir, "learning_curves.png"), metric=metric, dpi=dpi))
         except (FileNotFoundError, ValueError) as error:  # e.g. no success information: the other figures stand
@@ -740,6 +439,7 @@ def register_cli(subparsers: Any) -> None:
     parser.set_defaults(func=_plot_command)
 
 
+# the drawing functions, and the data functions of sb3_primitives.logs / sb3_primitives.usage that were defined here
 __all__ = [
     "embed_2d",
     "learning_curves",

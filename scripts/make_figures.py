@@ -32,7 +32,7 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_primitives
-from sb3_primitives.callbacks import PrimitiveUsageCallback, evaluate_usage
+from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.plots import (
     plot_embedding,
     plot_learning_curves,
@@ -40,6 +40,7 @@ from sb3_primitives.plots import (
     plot_usage_over_training,
     plot_usage_per_task,
 )
+from sb3_primitives.usage import evaluate_usage
 from sb3_primitives.video import record_rollout
 
 PPO_KWARGS = dict(n_steps=256, batch_size=256, n_epochs=4, learning_rate=1e-3, gamma=0.95, ent_coef=0.01)

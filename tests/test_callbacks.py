@@ -1,4 +1,4 @@
-"""PrimitiveUsageCallback and evaluate_usage: what is written equals what the rollout buffer / the policy hold."""
+"""PrimitiveUsageCallback: what is written equals what the rollout buffer holds (evaluate_usage: test_usage.py)."""
 
 import csv
 import os
@@ -12,15 +12,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 import sb3_primitives
-from sb3_primitives.callbacks import (
-    EVAL_FILE,
-    USAGE_FILE,
-    PrimitiveUsageCallback,
-    UsageEvaluation,
-    evaluate_usage,
-    load_usage,
-    usage_statistics,
-)
+import sb3_primitives.callbacks
+import sb3_primitives.usage
+from sb3_primitives.callbacks import PrimitiveUsageCallback
+from sb3_primitives.usage import EVAL_FILE, USAGE_FILE, UsageEvaluation, load_usage
 
 ENV_ID = "Primitives-FourRooms-v1"
 K = 3
@@ -162,44 +157,6 @@ def test_no_log_dir_uses_logger_folder_or_nothing(tmp_path):
     assert len(load_usage(str(tmp_path))) == 1
 
 
-def test_evaluate_usage(trained, tmp_path):
-    model, *_ = trained
-    env = make_vec_env(ENV_ID, n_envs=2, seed=3, env_kwargs=dict(max_steps=40))
-    result = evaluate_usage(model, env, n_episodes=3)
-    n = len(result.chosen)
-    assert len(result.episode_lengths) == 3 and n == result.episode_lengths.sum()
-    assert np.bincount(result.episode).tolist() == result.episode_lengths.tolist()
-    assert result.observations.shape == (n, 104) and result.alphas.shape == (n, K) and result.positions.shape == (n, 2)
-    # deterministic: the most informed primitive acts, and the actions are model.predict's
-    np.testing.assert_array_equal(result.chosen, result.alphas.argmax(1))
-    actions, _ = model.predict(result.observations, deterministic=True)
-    np.testing.assert_array_equal(result.actions, actions)
-    # positions are the one-hot cell of the observation; goals are goal cells; walls are the map's
-    cells = env.get_attr("cells")[0]
-    np.testing.assert_array_equal(result.positions, np.array(cells)[result.observations.argmax(1)])
-    goals = {tuple(g) for g in env.get_attr("goals")[0]}
-    assert {tuple(int(v) for v in g) for g in result.goals} <= goals
-    assert result.walls.shape == (13, 13) and result.walls.sum() == 13 * 13 - 104
-    assert not result.walls[tuple(np.array(cells).T)].any()
-    assert np.isin(result.successes, [0.0, 1.0]).all()
-    # statistics and the file round trip
-    stats = result.statistics()
-    np.testing.assert_allclose(stats["usage"], np.bincount(result.chosen, minlength=K) / n)
-    result.save(str(tmp_path / EVAL_FILE))
-    loaded = UsageEvaluation.load(str(tmp_path))
-    np.testing.assert_array_equal(loaded.chosen, result.chosen)
-    np.testing.assert_array_equal(loaded.positions, result.positions)
-
-
-def test_evaluate_usage_stochastic_and_gym_env(trained):
-    model, *_ = trained
-    import gymnasium as gym
-
-    result = evaluate_usage(model, gym.make(ENV_ID, max_steps=30), n_episodes=2, deterministic=False)
-    assert len(result.episode_lengths) == 2
-    assert result.chosen.min() >= 0 and result.chosen.max() < K
-
-
 def test_callback_after_eval(trained, tmp_path):
     model, *_ = trained
     usage = PrimitiveUsageCallback(log_dir=str(tmp_path), task="v1")
@@ -213,17 +170,17 @@ def test_callback_after_eval(trained, tmp_path):
     assert saved.statistics() == {k: v for k, v in records[-1].items() if k not in ("phase", "timesteps", "task")}
 
 
-def test_bad_input(trained):
-    model, *_ = trained
-    with pytest.raises(ValueError, match="same steps"):
-        usage_statistics(np.ones((4, 2)) / 2, np.zeros(3, dtype=int), np.zeros((4, 2)))
-    with pytest.raises(ValueError, match="chosen must hold integers"):
-        usage_statistics(np.ones((4, 2)) / 2, np.full(4, 2), np.zeros((4, 2)))
+def test_bad_task():
     with pytest.raises(TypeError, match="task must be"):
         PrimitiveUsageCallback(task=5)
-    with pytest.raises(ValueError, match="n_episodes must be"):
-        evaluate_usage(model, make_vec_env(ENV_ID, n_envs=1), n_episodes=0)
-    with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
-        evaluate_usage(sb3.PPO("MlpPolicy", "CartPole-v1"), make_vec_env("CartPole-v1"), n_episodes=1)
-    with pytest.raises(FileNotFoundError, match="no usage file"):
-        load_usage("/nonexistent/folder")
+
+
+def test_old_import_paths():
+    """What callbacks.py defined before usage.py existed still imports from it, as the same objects."""
+    from sb3_primitives.callbacks import evaluate_usage as old_evaluate_usage
+
+    assert old_evaluate_usage is sb3_primitives.usage.evaluate_usage
+    moved = ["EVAL_FILE", "USAGE_FILE", "UsageEvaluation", "append_usage", "load_usage", "record_usage", "usage_statistics"]
+    for name in moved:
+        assert name in sb3_primitives.callbacks.__all__
+        assert getattr(sb3_primitives.callbacks, name) is getattr(sb3_primitives.usage, name), name

@@ -13,11 +13,13 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 import sb3_primitives
-from sb3_primitives.callbacks import PrimitiveUsageCallback, evaluate_usage, load_usage
+import sb3_primitives.logs
+import sb3_primitives.plots
+import sb3_primitives.usage
+from sb3_primitives.callbacks import PrimitiveUsageCallback
+from sb3_primitives.logs import learning_curves, load_curve
 from sb3_primitives.plots import (
     embed_2d,
-    learning_curves,
-    load_curve,
     plot_embedding,
     plot_learning_curves,
     plot_spatial_usage,
@@ -25,10 +27,8 @@ from sb3_primitives.plots import (
     plot_usage_per_task,
     primitive_colors,
     register_cli,
-    spatial_usage,
-    task_boundaries,
-    usage_per_task,
 )
+from sb3_primitives.usage import evaluate_usage, load_usage, spatial_usage, task_boundaries, usage_per_task
 
 K = 3
 RUN_KWARGS = dict(n_steps=32, batch_size=64, n_epochs=1, learning_rate=3e-3)
@@ -187,3 +187,15 @@ def test_colors():
     assert len(set(primitive_colors(10))) == 10 and len(primitive_colors(12)) == 12
     with pytest.raises(ValueError, match="n_primitives"):
         primitive_colors(0)
+
+
+def test_old_import_paths():
+    """The data functions plots.py defined before logs.py / usage.py existed still import from it, as the same objects."""
+    from sb3_primitives.plots import learning_curves as old_learning_curves
+
+    assert old_learning_curves is sb3_primitives.logs.learning_curves
+    moved = {"load_curve": sb3_primitives.logs, "read_monitor": sb3_primitives.logs, "read_progress": sb3_primitives.logs}
+    moved.update(dict.fromkeys(["spatial_usage", "task_boundaries", "usage_per_task"], sb3_primitives.usage))
+    for name, module in moved.items():
+        assert name in sb3_primitives.plots.__all__
+        assert getattr(sb3_primitives.plots, name) is getattr(module, name), name

@@ -1,0 +1,221 @@
+"""Reading run folders: SB3's ``progress.csv`` and ``monitor.csv`` files, and learning curves over seeds.
+
+Run-folder convention for learning curves: ``ROOT/<method>/<seed>/`` (e.g. ``runs/primitives/0``, ``runs/ppo/1``);
+inside a seed folder (or below it) the curve is read from the first source found, in this order:
+
+1. ``evaluations.npz`` (SB3's ``EvalCallback``): ``successes`` (success rate) or ``results`` (mean return),
+2. ``progress.csv`` (SB3's logger): ``eval/success_rate``, ``rollout/success_rate`` / ``eval/mean_reward``,
+   ``rollout/ep_rew_mean`` against ``time/total_timesteps``,
+3. ``*monitor.csv`` (SB3's ``Monitor``; success needs ``info_keywords=("is_success",)``): per-episode values against
+   cumulated episode lengths, smoothed by a moving average over ``window`` episodes.
+
+Seeds are interpolated on a common grid of frames (the range all seeds cover); the band is the normal 95% interval of
+the mean over seeds (``mean +- 1.96 std / sqrt(n)``).
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import json
+import os
+from collections.abc import Sequence
+
+import numpy as np
+from stable_baselines3.common.monitor import get_monitor_files
+
+from sb3_primitives.checks import check_choice, check_int
+
+METRICS = ("success", "reward")
+SOURCES = ("auto", "evaluations", "progress", "monitor")
+CURVE_FILES = ("evaluations.npz", "progress.csv", "*monitor.csv")
+Z_95 = 1.959963984540054
+
+
+def _find(folder: str, pattern: str) -> list[str]:
+    """Files matching ``pattern`` in ``folder`` or below it, sorted."""
+    return sorted(glob.glob(os.path.join(glob.escape(folder), "**", pattern), recursive=True))
+
+
+def _float(value: str | None) -> float:
+    """A CSV cell as a float: NaN when empty, 1 / 0 for ``True`` / ``False``."""
+    try:
+        return float(value) if value not in (None, "") else np.nan
+    except ValueError:  # "True" / "False" (is_success written by Monitor)
+        return {"true": 1.0, "false": 0.0}.get(str(value).lower(), np.nan)
+
+
+def read_progress(path: str) -> dict[str, np.ndarray]:
+    """
+    Read SB3's ``progress.csv`` (written by its logger's CSV format; empty cells are NaN).
+
+    :param path: The file
+    :return: column -> values
+    """
+    with open(path, newline="", encoding="utf-8") as file:
+        rows = list(csv.DictReader(file))
+    columns = rows[0].keys() if rows else []
+    return {c: np.array([_float(r.get(c)) for r in rows]) for c in columns}
+
+
+def read_monitor(folder: str) -> dict[str, np.ndarray]:
+    """
+    Read and merge the ``*monitor.csv`` files of SB3's ``Monitor`` in a folder (one per env), in the order the
+    episodes ended.
+
+    :param folder: The folder
+    :return: column -> per-episode values (``r``, ``l``, ``t`` and the ``info_keywords``, e.g. ``is_success``)
+    """
+    rows: list[dict[str, float]] = []
+    for name in get_monitor_files(folder):
+        with open(name, newline="", encoding="utf-8") as file:
+            header = json.loads(file.readline()[1:])
+            for row in csv.DictReader(file):
+                values = {k: _float(v) for k, v in row.items()}
+                values["t"] += float(header.get("t_start", 0.0))
+                rows.append(values)
+    rows.sort(key=lambda r: r["t"])
+    columns = rows[0].keys() if rows else ["r", "l", "t"]
+    return {c: np.array([r.get(c, np.nan) for r in rows]) for c in columns}
+
+
+def has_curve(folder: str) -> bool:
+    """
+    :param folder: A folder
+    :return: Whether it (or a folder below it) holds a curve source: ``evaluations.npz``, ``progress.csv`` or
+        ``*monitor.csv``
+    """
+    return any(_find(folder, pattern) for pattern in CURVE_FILES)
+
+
+def is_runs_root(root: str) -> bool:
+    """
+    :param root: A folder
+    :return: Whether it is laid out as ``ROOT/<method>/<seed>/`` with a curve source in some seed folder
+    """
+    for method in os.listdir(root):
+        folder = os.path.join(root, method)
+        if os.path.isdir(folder):
+            for seed in os.listdir(folder):
+                sub = os.path.join(folder, seed)
+                if os.path.isdir(sub) and has_curve(sub):
+                    return True
+    return False
+
+
+def load_curve(run_dir: str, metric: str = "success", source: str = "auto", window: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Read one run's learning curve (see the module docstring for the sources and their order).
+
+    :param run_dir: A seed folder
+    :param metric: ``"success"`` (success rate) or ``"reward"`` (episode return)
+    :param source: ``"auto"`` (first found), ``"evaluations"``, ``"progress"`` or ``"monitor"``
+    :param window: Moving-average window (episodes) of monitor curves
+    :return: frames and values, both ``(n,)``
+    """
+    check_choice("metric", metric, METRICS)
+    check_choice("source", source, SOURCES)
+    if not os.path.isdir(run_dir):
+        raise FileNotFoundError(f"run_dir: {run_dir!r} is not a folder")
+    if source in ("auto", "evaluations"):
+        for file in _find(run_dir, "evaluations.npz"):
+            with np.load(file) as data:
+                key = "successes" if metric == "success" else "results"
+                if key in data.files and len(data[key]) > 0 and np.size(data[key][0]) > 0:
+                    return data["timesteps"].astype(np.float64), data[key].reshape(len(data[key]), -1).mean(1)
+    if source in ("auto", "progress"):
+        columns = (
+            ("eval/success_rate", "rollout/success_rate")
+            if metric == "success"
+            else ("eval/mean_reward", "rollout/ep_rew_mean")
+        )
+        for file in _find(run_dir, "progress.csv"):
+            progress = read_progress(file)
+            for column in columns:
+                if column in progress and "time/total_timesteps" in progress:
+                    x, y = progress["time/total_timesteps"], progress[column]
+                    valid = ~(np.isnan(x) | np.isnan(y))
+                    if valid.any():
+                        return x[valid], y[valid]
+    if source in ("auto", "monitor") and _find(run_dir, "*monitor.csv"):
+        folder = sorted({os.path.dirname(f) for f in _find(run_dir, "*monitor.csv")})[0]
+        monitor = read_monitor(folder)
+        column = "is_success" if metric == "success" else "r"
+        if column not in monitor:
+            raise ValueError(f"{folder}: monitor.csv has no is_success column (Monitor(info_keywords=('is_success',)))")
+        x, y = np.cumsum(monitor["l"]), monitor[column]
+        if len(x) >= window > 1:  # moving average over the last `window` episodes
+            x, y = x[window - 1 :], np.convolve(y, np.ones(window) / window, mode="valid")
+        return x, y
+    raise FileNotFoundError(f"run_dir: no {metric} curve in {run_dir!r} (source={source!r})")
+
+
+def learning_curves(
+    root: str,
+    metric: str = "success",
+    source: str = "auto",
+    methods: Sequence[str] | None = None,
+    n_points: int = 100,
+    window: int = 20,
+) -> dict[str, dict[str, np.ndarray]]:
+    """
+    Mean and 95% band over seeds of every method under ``root`` (``ROOT/<method>/<seed>/``); a single run's folder
+    (one that holds a curve source itself) gives one method of one seed.
+
+    :param root: The root folder
+    :param metric: ``"success"`` or ``"reward"``
+    :param source: See :func:`load_curve`
+    :param methods: Methods to read (default: every sub-folder with at least one readable seed)
+    :param n_points: Size of the common grid of frames
+    :param window: Moving-average window of monitor curves
+    :return: method -> ``frames``, ``mean``, ``low``, ``high`` (``(n_points,)``) and ``n_seeds``
+    """
+    if not os.path.isdir(root):
+        raise FileNotFoundError(f"root: {root!r} is not a folder")
+    check_int("n_points", n_points, minimum=2)
+    groups: dict[str, list[str]] = {}
+    if methods is None and not is_runs_root(root) and has_curve(root):
+        groups[os.path.basename(os.path.normpath(root))] = [root]  # a single run: one method, one seed
+    else:
+        names = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))) if methods is None else methods
+        for method in names:
+            folder = os.path.join(root, method)
+            if not os.path.isdir(folder):
+                raise FileNotFoundError(f"methods: {method!r} is not a folder of {root!r}")
+            groups[method] = [
+                os.path.join(folder, d) for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))
+            ]
+    out = {}
+    for method, run_dirs in groups.items():
+        curves = []
+        for run_dir in run_dirs:
+            try:
+                curves.append(load_curve(run_dir, metric, source, window))
+            except (FileNotFoundError, ValueError):
+                if methods is not None:
+                    raise
+        curves = [(x, y) for x, y in curves if len(x) > 0]
+        if not curves:
+            continue
+        start, stop = max(x[0] for x, _ in curves), min(x[-1] for x, _ in curves)
+        frames = np.linspace(start, stop, n_points) if stop > start else np.array([start, start])
+        values = np.stack([np.interp(frames, x, y) for x, y in curves])
+        mean = values.mean(0)
+        half = Z_95 * values.std(0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
+        out[method] = dict(frames=frames, mean=mean, low=mean - half, high=mean + half, n_seeds=np.array(len(curves)))
+    if not out:
+        raise FileNotFoundError(f"root: no method folder with a readable {metric} curve in {root!r} (ROOT/<method>/<seed>/)")
+    return out
+
+
+__all__ = [
+    "CURVE_FILES",
+    "METRICS",
+    "SOURCES",
+    "has_curve",
+    "is_runs_root",
+    "learning_curves",
+    "load_curve",
+    "read_monitor",
+    "read_progress",
+]

@@ -1,0 +1,171 @@
+"""sb3_primitives.usage (statistics, records, evaluate_usage) and sb3_primitives.envs.adapters (what it reads off envs)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+
+import sb3_primitives
+from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
+from sb3_primitives.usage import (
+    EVAL_FILE,
+    UsageEvaluation,
+    append_usage,
+    evaluate_usage,
+    load_evaluation,
+    load_usage,
+    task_boundaries,
+    usage_over_training,
+    usage_per_task,
+    usage_statistics,
+)
+
+ENV_ID = "Primitives-FourRooms-v1"
+K = 3
+N_ENVS, N_STEPS = 2, 32
+
+
+@pytest.fixture(scope="module")
+def model():
+    """A briefly trained model (3 rollouts), as test_callbacks.py's."""
+    th.set_num_threads(1)
+    env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=0, env_kwargs=dict(max_steps=40))
+    model = sb3_primitives.PPO(
+        "MlpPolicy",
+        env,
+        n_steps=N_STEPS,
+        batch_size=64,
+        n_epochs=2,
+        learning_rate=3e-3,
+        policy_kwargs=dict(n_primitives=K, latent_dim=4, net_arch=[16]),
+        seed=0,
+    )
+    return model.learn(3 * N_ENVS * N_STEPS)
+
+
+def test_usage_statistics():
+    alphas = np.array([[[0.5, 0.5], [1.0, 0.0]], [[0.25, 0.75], [0.5, 0.5]]])  # (T=2, E=2, K=2)
+    chosen = np.array([[0, 0], [1, 0]])
+    costs = np.arange(8.0).reshape(2, 2, 2)
+    stats = usage_statistics(alphas, chosen, costs)
+    assert stats["n_steps"] == 4 and stats["n_primitives"] == 2
+    assert stats["usage"] == [0.75, 0.25]
+    np.testing.assert_allclose(stats["alpha"], [0.5625, 0.4375])
+    np.testing.assert_allclose(stats["info_cost"], [3.0, 4.0])
+    entropy = (np.log(2) + 0 - (0.25 * np.log(0.25) + 0.75 * np.log(0.75)) + np.log(2)) / 4
+    assert stats["alpha_entropy"] == pytest.approx(entropy)
+
+
+def test_records_round_trip_and_summaries(tmp_path):
+    """A continual run (a, then b) with one multi-task rollout (a per-task record and the aggregate, task None)."""
+
+    def record(timesteps, task, usage, phase="train"):
+        return dict(phase=phase, timesteps=timesteps, task=task, n_steps=10, n_primitives=2, usage=usage,
+                    alpha=usage, info_cost=[0.0, 1.0], alpha_entropy=0.5)  # fmt: skip
+
+    records = [
+        record(10, "a", [1.0, 0.0]),
+        record(20, "a", [0.5, 0.5]),
+        record(30, "b", [0.0, 1.0]),
+        record(30, None, [0.2, 0.8]),
+        record(40, "b", [0.0, 1.0]),
+        record(40, "b", [0.4, 0.6], phase="eval"),
+    ]
+    path = str(tmp_path / "log" / "primitive_usage.jsonl")
+    for r in records:
+        append_usage(path, r)
+    assert load_usage(str(tmp_path / "log")) == records
+    # halfway between labelled records; the multi-task step 30 counts by its aggregate, which has no label
+    assert task_boundaries(path) == [(10.0, "a"), (30.0, "b")]
+    frames, values = usage_over_training(records)
+    np.testing.assert_array_equal(frames, [10, 20, 30, 40])
+    np.testing.assert_array_equal(values, [[1.0, 0.0], [0.5, 0.5], [0.2, 0.8], [0.0, 1.0]])  # 30: the aggregate
+    frames, values = usage_over_training(records, key="info_cost", task="b")
+    np.testing.assert_array_equal(frames, [30, 40])
+    np.testing.assert_array_equal(values, [[0.0, 1.0], [0.0, 1.0]])
+    per_task = usage_per_task(records)
+    assert list(per_task) == ["a", "b"]
+    np.testing.assert_allclose(per_task["a"], [0.75, 0.25])
+    np.testing.assert_allclose(usage_per_task(records, phase="eval")["b"], [0.4, 0.6])
+    with pytest.raises(ValueError, match="no train record with task='c'"):
+        usage_over_training(records, task="c")
+    with pytest.raises(ValueError, match="key must be one of"):
+        usage_per_task(records, key="usages")
+
+
+def test_evaluate_usage(model, tmp_path):
+    env = make_vec_env(ENV_ID, n_envs=2, seed=3, env_kwargs=dict(max_steps=40))
+    result = evaluate_usage(model, env, n_episodes=3)
+    n = len(result.chosen)
+    assert len(result.episode_lengths) == 3 and n == result.episode_lengths.sum()
+    assert np.bincount(result.episode).tolist() == result.episode_lengths.tolist()
+    assert result.observations.shape == (n, 104) and result.alphas.shape == (n, K) and result.positions.shape == (n, 2)
+    # deterministic: the most informed primitive acts, and the actions are model.predict's
+    np.testing.assert_array_equal(result.chosen, result.alphas.argmax(1))
+    actions, _ = model.predict(result.observations, deterministic=True)
+    np.testing.assert_array_equal(result.actions, actions)
+    # positions are the one-hot cell of the observation; goals are goal cells; walls are the map's
+    cells = env.get_attr("cells")[0]
+    np.testing.assert_array_equal(result.positions, np.array(cells)[result.observations.argmax(1)])
+    goals = {tuple(g) for g in env.get_attr("goals")[0]}
+    assert {tuple(int(v) for v in g) for g in result.goals} <= goals
+    assert result.walls.shape == (13, 13) and result.walls.sum() == 13 * 13 - 104
+    assert not result.walls[tuple(np.array(cells).T)].any()
+    assert np.isin(result.successes, [0.0, 1.0]).all()
+    # statistics and the file round trip
+    stats = result.statistics()
+    np.testing.assert_allclose(stats["usage"], np.bincount(result.chosen, minlength=K) / n)
+    result.save(str(tmp_path / EVAL_FILE))
+    loaded = UsageEvaluation.load(str(tmp_path))
+    np.testing.assert_array_equal(loaded.chosen, result.chosen)
+    np.testing.assert_array_equal(loaded.positions, result.positions)
+    assert load_evaluation(result) is result
+    np.testing.assert_array_equal(load_evaluation(str(tmp_path / EVAL_FILE)).alphas, result.alphas)
+
+
+def test_evaluate_usage_stochastic_and_gym_env(model):
+    result = evaluate_usage(model, gym.make(ENV_ID, max_steps=30), n_episodes=2, deterministic=False)
+    assert len(result.episode_lengths) == 2
+    assert result.chosen.min() >= 0 and result.chosen.max() < K
+
+
+def test_bad_input(model):
+    with pytest.raises(ValueError, match="same steps"):
+        usage_statistics(np.ones((4, 2)) / 2, np.zeros(3, dtype=int), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="chosen must hold integers"):
+        usage_statistics(np.ones((4, 2)) / 2, np.full(4, 2), np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="n_episodes must be"):
+        evaluate_usage(model, make_vec_env(ENV_ID, n_envs=1), n_episodes=0)
+    with pytest.raises(TypeError, match="InfoBottleneckEnsemblePolicy"):
+        evaluate_usage(sb3.PPO("MlpPolicy", "CartPole-v1"), make_vec_env("CartPole-v1"), n_episodes=1)
+    with pytest.raises(FileNotFoundError, match="no usage file"):
+        load_usage("/nonexistent/folder")
+    with pytest.raises(TypeError, match="evaluation must be a UsageEvaluation"):
+        load_evaluation(5)
+
+
+def test_adapters_four_rooms_and_no_grid():
+    env = make_vec_env("Primitives-FourRooms-v2", n_envs=2, seed=0)
+    obs = env.reset()
+    cells = env.get_attr("cells")[0]
+    for i in range(2):
+        assert grid_position(env, i) == tuple(cells[env.get_attr("state", [i])[0]])
+        assert tuple(goal(env, i, obs)) == tuple(env.reset_infos[i]["goal"])
+    walls = grid_walls(env, 0)
+    assert walls.shape == (13, 13) and walls.sum() == 13 * 13 - len(cells)
+    flat = make_vec_env("CartPole-v1")
+    obs = flat.reset()
+    assert grid_position(flat, 0) is None and grid_walls(flat, 0) is None and goal(flat, 0, obs) is None
+
+
+def test_adapters_minigrid():
+    pytest.importorskip("minigrid")
+    env = make_vec_env("Primitives-Pickup-v0", n_envs=1, seed=0)
+    obs = env.reset()
+    x, y = env.get_attr("agent_pos")[0]
+    assert grid_position(env, 0) == (y, x)  # (row, col)
+    walls = grid_walls(env, 0)
+    assert walls.shape == (8, 8) and walls[0].all() and walls[:, 0].all() and not walls[y, x]
+    np.testing.assert_array_equal(goal(env, 0, obs), obs["mission"][0])
