@@ -24,6 +24,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_int_list, check_optional
+
 EvaluateFn = Callable[..., Any]  # (model, env, n_episodes=..., deterministic=...) -> SuccessResult
 
 
@@ -45,18 +47,12 @@ class Stage:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.env_id, str) or callable(self.env_id)):
-            raise TypeError(f"env_id must be a gymnasium id or a callable returning an env, got {self.env_id!r}")
-        threshold = self.threshold
-        if isinstance(threshold, bool) or not isinstance(threshold, (int, float)) or not 0.0 <= threshold <= 1.0:
-            raise ValueError(f"threshold must be a success rate in [0, 1], got {threshold!r}")
-        if (
-            isinstance(self.max_timesteps, bool)
-            or not isinstance(self.max_timesteps, (int, np.integer))
-            or self.max_timesteps < 1
-        ):
-            raise ValueError(f"max_timesteps must be an integer >= 1, got {self.max_timesteps!r}")
-        self.threshold = float(threshold)
-        self.max_timesteps = int(self.max_timesteps)
+            raise OptionError(f"env_id must be a gymnasium id or a callable returning an env, got {self.env_id!r}")
+        self.threshold = check_float("threshold", self.threshold, minimum=0.0, maximum=1.0)  # a success rate
+        self.max_timesteps = check_int("max_timesteps", self.max_timesteps, minimum=1)
+        self.env_kwargs = {} if self.env_kwargs is None else self.env_kwargs
+        if not isinstance(self.env_kwargs, dict):
+            raise OptionError(f"env_kwargs must be None or a dict, got {self.env_kwargs!r}")
 
     @property
     def name(self) -> str:
@@ -76,9 +72,12 @@ def four_rooms_stages(max_timesteps: int | Sequence[int] = 1_000_000) -> list[St
     :param max_timesteps: Step budget of each stage (one for all, or one per stage)
     :return: The paper's Four-rooms v0 -> v1 -> v2 stages
     """
-    budgets = [max_timesteps] * 3 if isinstance(max_timesteps, (int, np.integer)) else list(max_timesteps)
+    if isinstance(max_timesteps, (int, np.integer, np.bool_)):  # bools too: check_int refuses them
+        budgets = [check_int("max_timesteps", max_timesteps, minimum=1)] * 3
+    else:
+        budgets = check_int_list("max_timesteps", max_timesteps, minimum=1)
     if len(budgets) != 3:
-        raise ValueError(f"max_timesteps must be an int or 3 ints (one per stage), got {max_timesteps!r}")
+        raise OptionError(f"max_timesteps must be an integer or 3 integers (one per stage), got {max_timesteps!r}")
     return [
         Stage(env_id, threshold, budget) for (env_id, threshold), budget in zip(FOUR_ROOMS_THRESHOLDS, budgets, strict=True)
     ]
@@ -237,13 +236,18 @@ def run_continual(
     :return: The result; the final model is ``result.model`` (not part of the JSON)
     """
     if not isinstance(model, BaseAlgorithm):
-        raise TypeError(f"model must be an SB3 algorithm, got {type(model).__name__}")
+        raise OptionError(f"model must be an SB3 algorithm, got {type(model).__name__}")
     stages = list(stages)
     if not stages or not all(isinstance(stage, Stage) for stage in stages):
-        raise ValueError(f"stages must be a non-empty sequence of Stage, got {stages!r}")
-    for name, value in (("eval_freq", eval_freq), ("n_eval_episodes", n_eval_episodes)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        raise OptionError(f"stages must be a non-empty sequence of Stage, got {stages!r}")
+    eval_freq = check_int("eval_freq", eval_freq, minimum=1)
+    n_eval_episodes = check_int("n_eval_episodes", n_eval_episodes, minimum=1)
+    deterministic = check_bool("deterministic", deterministic)
+    seed = check_optional(check_int, "seed", seed, minimum=0)
+    if evaluate is not None and not callable(evaluate):
+        raise OptionError(f"evaluate must be None or a callable, got {evaluate!r}")
+    if between_stages is not None and not callable(between_stages):
+        raise OptionError(f"between_stages must be None or a callable, got {between_stages!r}")
     if evaluate is None:
         from sb3_primitives.evaluation import evaluate_success
 
@@ -261,7 +265,7 @@ def run_continual(
             if not isinstance(model, BaseAlgorithm):
                 raise TypeError(f"between_stages must return an SB3 algorithm, got {type(model).__name__}")
         model.set_env(train_env)  # checks the spaces; forces a reset
-        callback = _StageCallback(eval_env, stage, int(eval_freq), int(n_eval_episodes), deterministic, evaluate)
+        callback = _StageCallback(eval_env, stage, eval_freq, n_eval_episodes, deterministic, evaluate)
         start = model.num_timesteps
         model.learn(stage.max_timesteps, callback=callback, reset_num_timesteps=(i == 0 and start == 0))
         frames = model.num_timesteps - start

@@ -19,6 +19,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives.checks import check_bool, check_float, check_int
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
 
 #: two-sided 95% normal quantile
@@ -34,10 +35,9 @@ def wilson_interval(n_success: int, n_trials: int, z: float = Z_95) -> tuple[flo
     :param z: Normal quantile (1.96 for a 95% interval)
     :return: ``(low, high)``, both in ``[0, 1]``
     """
-    if n_trials <= 0:
-        raise ValueError(f"n_trials must be > 0, got {n_trials}")
-    if not 0 <= n_success <= n_trials:
-        raise ValueError(f"n_success must be in [0, n_trials={n_trials}], got {n_success}")
+    n_trials = check_int("n_trials", n_trials, minimum=1)
+    n_success = check_int("n_success", n_success, minimum=0, maximum=n_trials)  # at most n_trials
+    z = check_float("z", z, minimum=0.0, min_inclusive=False)
     p_hat = n_success / n_trials
     z2 = z * z
     denom = 1.0 + z2 / n_trials
@@ -139,8 +139,8 @@ def evaluate_success(
     :param deterministic: Act deterministically (``z = mu``, ``k = argmax alpha``, mode of ``pi_k``)
     :return: The result
     """
-    if not isinstance(n_episodes, (int, np.integer)) or isinstance(n_episodes, bool) or n_episodes < 1:
-        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    n_episodes = check_int("n_episodes", n_episodes, minimum=1)
+    deterministic = check_bool("deterministic", deterministic)
     is_primitives = isinstance(model.policy, InfoBottleneckEnsemblePolicy)
     predictor: Any = _ChosenRecorder(model) if is_primitives else model
     n_primitives = model.policy.n_primitives if is_primitives else 0
@@ -163,7 +163,7 @@ def evaluate_success(
     rewards, lengths = evaluate_policy(
         predictor,
         env,
-        n_eval_episodes=int(n_episodes),
+        n_eval_episodes=n_episodes,
         deterministic=deterministic,
         callback=callback,
         return_episode_rewards=True,

@@ -24,6 +24,7 @@ from PIL import Image, ImageDraw, ImageFont
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives.checks import OptionError, check_bool, check_int, check_optional
 from sb3_primitives.plots import primitive_colors
 
 VIDEO_FORMATS = (".gif", ".mp4")
@@ -76,17 +77,15 @@ def annotate_frame(
     """
     frame = np.asarray(frame)
     if frame.ndim != 3 or frame.shape[2] != 3:
-        raise ValueError(f"frame must be an (H, W, 3) RGB array, got shape {frame.shape}")
+        raise OptionError(f"frame must be an (H, W, 3) RGB array, got shape {frame.shape}")
     alpha = np.asarray(alpha, dtype=np.float64).reshape(-1)
     k = len(alpha)
-    if not 0 <= int(chosen) < k:
-        raise ValueError(f"chosen must be in [0, {k}), got {chosen}")
+    chosen = check_int("chosen", chosen, minimum=0, maximum=k - 1)  # a primitive index
+    step = check_optional(check_int, "step", step, minimum=0)
+    min_height = check_int("min_height", min_height, minimum=1)
+    max_height = check_optional(check_int, "max_height", max_height, minimum=1)
     if frame.dtype != np.uint8:
         frame = np.clip(frame, 0, 255).astype(np.uint8)
-    if max_height is not None and (
-        isinstance(max_height, bool) or not isinstance(max_height, (int, np.integer)) or max_height < 1
-    ):
-        raise ValueError(f"max_height must be None or an integer >= 1, got {max_height!r}")
     image = Image.fromarray(frame)
     if max_height is not None and frame.shape[0] > max_height:
         width = max(1, round(frame.shape[1] * max_height / frame.shape[0]))
@@ -108,8 +107,8 @@ def annotate_frame(
     if caption:
         draw.text((8, top), caption, fill=(60, 60, 60), font=ImageFont.load_default(size=11))
         top += 14
-    label = f"primitive {int(chosen)} acts" if step is None else f"t={step}  primitive {int(chosen)} acts"
-    draw.text((8, top), label, fill=colors[int(chosen)], font=font)
+    label = f"primitive {chosen} acts" if step is None else f"t={step}  primitive {chosen} acts"
+    draw.text((8, top), label, fill=colors[chosen], font=font)
     # alpha bars
     bar_top, bar_bottom = top + 20, height - 14
     slot = (width - 16) / k
@@ -119,7 +118,7 @@ def annotate_frame(
         y0 = bar_bottom - alpha[i] * (bar_bottom - bar_top)
         draw.rectangle((x0, bar_top, x1, bar_bottom), outline=(200, 200, 200))
         draw.rectangle((x0, y0, x1, bar_bottom), fill=colors[i])
-        if i == int(chosen):
+        if i == chosen:
             draw.rectangle((x0 - 2, bar_top - 2, x1 + 2, bar_bottom + 2), outline=(0, 0, 0), width=2)
         draw.text((x0, bar_bottom + 1), f"a{i} {alpha[i]:.2f}", fill=(0, 0, 0), font=ImageFont.load_default(size=10))
     return np.asarray(canvas)
@@ -159,12 +158,17 @@ def record_rollout(
         raise TypeError(f"env must be a gymnasium.Env with render_mode='rgb_array' (not a VecEnv), got {type(env).__name__}")
     if env.render_mode != "rgb_array":
         raise ValueError(f"env must be made with render_mode='rgb_array', got render_mode={env.render_mode!r}")
-    extension = os.path.splitext(path)[1].lower()
+    extension = os.path.splitext(os.fspath(path))[1].lower()
     if extension not in VIDEO_FORMATS:
-        raise ValueError(f"path must end with one of {VIDEO_FORMATS}, got {path!r}")
-    for name, value in (("n_episodes", n_episodes), ("max_steps", max_steps), ("fps", fps), ("min_height", min_height)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        raise OptionError(f"path must end with one of {VIDEO_FORMATS}, got {path!r}")
+    path = os.fspath(path)
+    n_episodes = check_int("n_episodes", n_episodes, minimum=1)
+    max_steps = check_int("max_steps", max_steps, minimum=1)
+    fps = check_int("fps", fps, minimum=1)
+    min_height = check_int("min_height", min_height, minimum=1)
+    max_height = check_optional(check_int, "max_height", max_height, minimum=1)
+    deterministic = check_bool("deterministic", deterministic)
+    seed = check_optional(check_int, "seed", seed, minimum=0)
 
     policy.set_training_mode(False)
     frames, chosen_list, alphas_list, rewards, episodes = [], [], [], [], []

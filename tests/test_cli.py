@@ -3,16 +3,20 @@
 import importlib.util
 import json
 import os
+import pickle
 import shutil
 import subprocess
 import sys
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch as th
 import yaml
 from stable_baselines3 import PPO as FlatPPO
+from stable_baselines3 import SAC
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 from sb3_primitives import PPO
 from sb3_primitives.cli import main
@@ -141,12 +145,14 @@ def saved_models(tmp_path_factory):
     return folder
 
 
-def check_error(capsys, argv: list[str], message: str) -> None:
+def check_error(capsys, argv: list[str], message: str) -> str:
+    """Run the command in-process: exit code 2 and one line on stderr with ``message``; return that line."""
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert "error:" in err and message in err, err
     assert "Traceback" not in err
+    return err
 
 
 def test_error_unknown_env_id(capsys):
@@ -198,7 +204,13 @@ def test_error_observation_space_mismatch(capsys, saved_models):
         ("n_step=8", "unknown hyperparameter 'n_step' for ppo (did you mean 'n_steps'?)"),
         ("learning_rate=fast", "bad learning_rate 'fast'"),
         ("policy_kwargs=dict(net_arch=[64]", "cannot evaluate policy_kwargs"),
-        ("n_envs=0", "bad n_envs 0"),
+        ("n_envs=0", "in the override n_envs=0: n_envs must be an integer >= 1, got 0"),
+        ("n_epochs=2.5", "in the override n_epochs=2.5: n_epochs must be an integer, got 2.5"),
+        ("gamma=True", "gamma must be a finite number, got True"),
+        ("normalize_advantage='False'", "normalize_advantage must be a bool (True or False), got 'False'"),
+        ("target_kl='0.1'", "target_kl must be None or a finite number, got '0.1'"),
+        ("learning_rate=lin_1e999", "bad learning_rate 'lin_1e999'"),
+        ("policy=3", "bad policy 3"),
         ("normalize=True", "handled by the rl-zoo3 launcher only"),
         ("n_steps=-4", "invalid hyperparameters for ppo on CartPole-v1"),
         ("seed=3", "'seed' is set on the command line: use --seed"),
@@ -207,6 +219,224 @@ def test_error_observation_space_mismatch(capsys, saved_models):
 def test_error_bad_override(capsys, tmp_path, override, message):
     argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--log-dir", str(tmp_path), "--timesteps", "8", override]
     check_error(capsys, argv, message)
+
+
+def spoil(source: Path, target: Path, member: str, content: bytes | None) -> Path:
+    """Copy a model zip with ``member`` replaced by ``content`` (None: left out)."""
+    with zipfile.ZipFile(source) as original, zipfile.ZipFile(target, "w") as copy:
+        for item in original.infolist():
+            if item.filename != member:
+                copy.writestr(item, original.read(item.filename))
+            elif content is not None:
+                copy.writestr(item, content)
+    return target
+
+
+def flip_bytes(source: Path, target: Path, member: str) -> Path:
+    """Copy a model zip with some bytes of ``member`` overwritten in place (its CRC no longer matches)."""
+    raw = bytearray(source.read_bytes())
+    with zipfile.ZipFile(source) as archive:
+        info = archive.getinfo(member)
+    start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 64
+    raw[start : start + 32] = bytes(32)
+    target.write_bytes(bytes(raw))
+    return target
+
+
+@pytest.fixture(scope="module")
+def broken_models(saved_models):
+    """Damaged copies of a stock PPO CartPole model, and a model of another algorithm."""
+    flat, folder = saved_models / "flat.zip", saved_models / "broken"
+    folder.mkdir()
+    with zipfile.ZipFile(flat) as archive:
+        data = json.loads(archive.read("data"))
+        policy = archive.read("policy.pth")
+    data["observation_space"][":serialized:"] = "AAAA"
+    SAC("MlpPolicy", "Pendulum-v1", buffer_size=100, device="cpu").save(folder / "sac.zip")
+    return {
+        "not_a_zip": saved_models / "not_a_model.zip",
+        "crc": flip_bytes(flat, folder / "crc.zip", "policy.pth"),
+        "garbage_policy": spoil(flat, folder / "garbage_policy.zip", "policy.pth", b"garbage"),
+        "truncated_policy": spoil(flat, folder / "truncated_policy.zip", "policy.pth", policy[: len(policy) // 2]),
+        "no_policy": spoil(flat, folder / "no_policy.zip", "policy.pth", None),
+        "no_data": spoil(flat, folder / "no_data.zip", "data", None),
+        "data_not_json": spoil(flat, folder / "data_not_json.zip", "data", b"{not json"),
+        "data_a_list": spoil(flat, folder / "data_a_list.zip", "data", b"[1, 2]"),
+        "bad_pickled_space": spoil(flat, folder / "bad_pickled_space.zip", "data", json.dumps(data).encode()),
+        "sac": folder / "sac.zip",
+    }
+
+
+@pytest.mark.parametrize(
+    "name, message",
+    [
+        ("not_a_zip", "is not a Stable-Baselines3 model zip"),
+        ("crc", "is corrupted: its 'policy.pth' fails the CRC check"),
+        ("garbage_policy", "is corrupted: torch cannot load its 'policy.pth'"),
+        ("truncated_policy", "is corrupted: torch cannot load its 'policy.pth'"),
+        ("no_policy", "has no 'policy.pth'"),
+        ("no_data", "is not a Stable-Baselines3 model zip: it has no 'data'"),
+        ("data_not_json", "is corrupted: its 'data' is not JSON"),
+        ("data_a_list", "is corrupted: its 'data' is not a JSON object"),
+        ("bad_pickled_space", "is corrupted: the objects in its 'data' cannot be read"),
+        ("sac", "was saved by an algorithm other than primitives_ppo, primitives_a2c, ppo, a2c"),
+    ],
+)
+def test_error_broken_model_file(capsys, broken_models, tmp_path, name, message):
+    path = str(broken_models[name])
+    check_error(capsys, ["eval", "--env", "CartPole-v1", "--model", path, "--episodes", "1"], f"{path!r} {message}")
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--resume", path, "--timesteps", "8", "--log-dir", str(tmp_path)]
+    check_error(capsys, argv, f"{path!r} {message}")
+
+
+def test_error_model_needs_a_missing_module(capsys, tmp_path, monkeypatch):
+    """A model whose policy class lives in a module that is not installed (cloudpickle saves classes by reference)."""
+    (tmp_path / "gone_policy.py").write_text(
+        "from stable_baselines3.common.policies import ActorCriticPolicy\n\n\nclass GonePolicy(ActorCriticPolicy):\n    pass\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    from gone_policy import GonePolicy
+
+    FlatPPO(GonePolicy, "CartPole-v1", n_steps=8, batch_size=8, device="cpu").save(tmp_path / "model.zip")
+    (tmp_path / "gone_policy.py").unlink()
+    monkeypatch.delitem(sys.modules, "gone_policy")
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(tmp_path / "model.zip"), "--episodes", "1"]
+    check_error(capsys, argv, "needs a module that is not installed: No module named 'gone_policy'")
+
+
+def test_error_missing_model_file(capsys, tmp_path):
+    missing = str(tmp_path / "missing.zip")
+    check_error(capsys, ["eval", "--env", "CartPole-v1", "--model", missing], f"model file {missing!r} not found")
+    argv = [
+        "train",
+        "--algo",
+        "ppo",
+        "--env",
+        "CartPole-v1",
+        "--resume",
+        missing,
+        "--timesteps",
+        "8",
+        "--log-dir",
+        str(tmp_path),
+    ]
+    check_error(capsys, argv, f"model file {missing!r} not found")
+
+
+def test_error_corrupted_policy_in_a_process(broken_models):
+    """The issue's case: a damaged policy.pth gave a 29-line traceback and exit code 1."""
+    result = run_cli("eval", "--env", "CartPole-v1", "--model", str(broken_models["truncated_policy"]), "--episodes", "1")
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert result.stderr.startswith("sb3-primitives eval: error: model file ") and "policy.pth" in result.stderr
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("CartPole-v1:\n  n_steps: [8\n", "is not valid yaml (line 3, column 1)"),
+        ("CartPole-v1:\n  n_steps: 8\n n_epochs: 2\n", "is not valid yaml"),
+        ("- CartPole-v1\n", "must map env ids to hyperparameters"),
+        ("CartPole-v1: 3\n", "the entry for 'CartPole-v1'"),
+        (
+            "CartPole-v1:\n  n_step: 8\n",
+            "entry 'CartPole-v1': unknown hyperparameter 'n_step' for ppo (did you mean 'n_steps'?)",
+        ),
+        ("CartPole-v1:\n  n_epochs: 2.5\n", "entry 'CartPole-v1': n_epochs must be an integer, got 2.5"),
+        ("CartPole-v1:\n  ent_coef: 1e-8\n", "ent_coef must be a finite number, got '1e-8' (yaml reads 1e-8 as a string"),
+        ("CartPole-v1:\n  use_sde: 'no'\n", "use_sde must be a bool (True or False), got 'no'"),
+        ("CartPole-v1:\n  n_timesteps: lots\n", "n_timesteps must be an integer >= 1, got 'lots'"),
+        ("CartPole-v1:\n  n_envs: 2.0\n", "n_envs must be an integer >= 1, got 2.0"),
+        ("CartPole-v1:\n  env_kwargs: [1]\n", "bad env_kwargs [1]: must be a mapping"),
+        ("CartPole-v1:\n  policy_kwargs: 'dict(net_arch='\n", "cannot evaluate policy_kwargs"),
+        ("CartPole-v1:\n  env_kwargs: {size: 3}\n  n_timesteps: 8\n", "bad env_kwargs for 'CartPole-v1'"),
+    ],
+)
+def test_error_bad_yaml(capsys, tmp_path, text, message):
+    config = tmp_path / "mine.yml"
+    config.write_text(text)
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--config", str(config), "--log-dir", str(tmp_path / "run")]
+    err = check_error(capsys, argv, message)
+    assert str(config) in err or "bad env_kwargs for" in message  # the file is named (an env's refusal names the env)
+
+
+def test_error_yaml_messages_name_the_file(capsys, tmp_path):
+    config = tmp_path / "mine.yml"
+    config.write_text("CartPole-v1:\n  n_epochs: 2.5\n")
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--config", str(config), "--log-dir", str(tmp_path / "run")]
+    check_error(capsys, argv, f"in {str(config)!r}, entry 'CartPole-v1': n_epochs must be an integer, got 2.5")
+    config.write_text("CartPole-v1: {n_steps: [8}\n")
+    check_error(capsys, argv, f"config file {str(config)!r} is not valid yaml")
+    config.write_bytes(b"\xff\xfe\x00binary")
+    check_error(capsys, argv, f"config file {str(config)!r}")
+
+
+def test_error_vecnormalize(capsys, saved_models, tmp_path):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    shutil.copy(saved_models / "flat.zip", folder / "model.zip")
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(folder / "model.zip"), "--episodes", "2", "--n-envs", "1"]
+    # beside the model, as rl-zoo3 saves it (in <env id>/): used
+    (folder / "CartPole-v1").mkdir()
+    stats = VecNormalize(DummyVecEnv([lambda: __import__("gymnasium").make("CartPole-v1")]))
+    stats.obs_rms.mean = np.ones(4)
+    stats.save(folder / "CartPole-v1" / "vecnormalize.pkl")
+    assert main(argv) == 0
+    assert f"normalized with {folder / 'CartPole-v1' / 'vecnormalize.pkl'}" in capsys.readouterr().out
+    # one that cannot be unpickled
+    (folder / "vecnormalize.pkl").write_bytes(b"not a pickle")
+    check_error(capsys, argv, f"cannot load the vecnormalize file {str(folder / 'vecnormalize.pkl')!r}: UnpicklingError")
+    (folder / "vecnormalize.pkl").write_bytes(pickle.dumps({"a": 1}))
+    check_error(capsys, argv, "holds a dict, not a VecNormalize")
+    missing = str(tmp_path / "missing.pkl")
+    check_error(capsys, [*argv, "--vecnormalize", missing], f"vecnormalize file {missing!r} not found")
+    # statistics of another env
+    other = VecNormalize(DummyVecEnv([lambda: __import__("gymnasium").make("Pendulum-v1")]))
+    other.save(tmp_path / "pendulum.pkl")
+    check_error(capsys, [*argv, "--vecnormalize", str(tmp_path / "pendulum.pkl")], "does not fit the env")
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (
+            ["eval", "--env", "CartPole-v1", "--model", "m.zip", "--episodes", "0"],
+            "argument --episodes: must be an integer >= 1",
+        ),
+        (
+            ["eval", "--env", "CartPole-v1", "--model", "m.zip", "--n-envs", "two"],
+            "argument --n-envs: must be an integer >= 1",
+        ),
+        (["eval", "--env", "CartPole-v1"], "the following arguments are required: --model"),
+        (["train", "--algo", "sac", "--env", "CartPole-v1"], "argument --algo: invalid choice: 'sac'"),
+        (["train", "--algo", "ppo", "--env", "CartPole-v1", "--eval-envs", "0"], "argument --eval-envs"),
+        (["fly"], "argument command: invalid choice: 'fly'"),
+        ([], "the following arguments are required: command"),
+    ],
+)
+def test_error_bad_command_line_is_one_line(capsys, argv, message):
+    check_error(capsys, argv, message)
+
+
+def test_error_bad_gym_package_and_log_dir(capsys, tmp_path):
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--gym-packages", "no_such_module_here"]
+    check_error(capsys, argv, "cannot import --gym-packages 'no_such_module_here'")
+    (tmp_path / "file").write_text("")
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "8", "--log-dir", str(tmp_path / "file" / "run")]
+    check_error(capsys, argv, f"cannot create the log folder {str(tmp_path / 'file' / 'run')!r}")
+
+
+def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path):
+    """An error inside learn() is not a config error: it is raised, not turned into a one-line exit code 2."""
+
+    def crash(self, *args, **kwargs):
+        raise RuntimeError("boom inside learn")
+
+    monkeypatch.setattr(FlatPPO, "learn", crash)
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "64", "--log-dir", str(tmp_path), "--save-freq",
+            "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=32", "batch_size=32"]  # fmt: skip
+    with pytest.raises(RuntimeError, match="boom inside learn"):
+        main(argv)
 
 
 def test_error_exit_code_in_a_process():

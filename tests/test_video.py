@@ -62,7 +62,7 @@ def test_annotate_frame_draws_the_acting_primitive():
     assert (np.abs(panel - color).max(1) < 2).any()  # the acting primitive's colour is in the panel
     small = annotate_frame(np.zeros((480, 480, 3), dtype=np.uint8), np.ones(3) / 3, 0, max_height=120)
     assert small.shape[0] < 240
-    with pytest.raises(ValueError, match="chosen must be in"):
+    with pytest.raises(ValueError, match=r"chosen must be an integer >= 0 and <= 2, got 3"):
         annotate_frame(frame, np.ones(3) / 3, chosen=3)
     with pytest.raises(ValueError, match="frame must be"):
         annotate_frame(np.zeros((4, 4)), np.ones(3) / 3, chosen=0)

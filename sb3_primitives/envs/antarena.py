@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 from gymnasium.envs.mujoco.ant_v5 import AntEnv
 
+from sb3_primitives.checks import OptionError, check_bool, check_float
+
 
 class AntArenaEnv(AntEnv):
     """
@@ -37,13 +39,10 @@ class AntArenaEnv(AntEnv):
     def __init__(
         self, motion_reward_weight: float = 1.0, include_cfrc_ext_in_observation: bool = False, **kwargs: Any
     ) -> None:
-        if isinstance(motion_reward_weight, bool) or not isinstance(motion_reward_weight, (int, float)):
-            raise TypeError(f"motion_reward_weight must be a number, got {type(motion_reward_weight).__name__}")
-        if not isinstance(include_cfrc_ext_in_observation, bool):
-            raise TypeError(f"include_cfrc_ext_in_observation must be a bool, got {include_cfrc_ext_in_observation!r}")
+        self._motion_reward_weight = check_float("motion_reward_weight", motion_reward_weight)
+        include_cfrc_ext_in_observation = check_bool("include_cfrc_ext_in_observation", include_cfrc_ext_in_observation)
         if "exclude_current_positions_from_observation" in kwargs:
-            raise ValueError("exclude_current_positions_from_observation is fixed to True (the maze's robot layout)")
-        self._motion_reward_weight = float(motion_reward_weight)
+            raise OptionError("exclude_current_positions_from_observation is fixed to True (the maze's robot layout)")
         super().__init__(
             include_cfrc_ext_in_observation=include_cfrc_ext_in_observation,
             exclude_current_positions_from_observation=True,

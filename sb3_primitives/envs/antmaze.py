@@ -44,6 +44,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium_robotics.envs.maze.ant_maze_v5 import AntMazeEnv
 
+from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+
 _R, _G = "r", "g"
 CROSS_MAZE: dict[int, list[list[int | str]]] = {
     3: [
@@ -117,29 +119,19 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
+        num_goals = check_int("num_goals", num_goals)
         if num_goals not in CROSS_MAZE:
-            raise ValueError(f"num_goals must be one of {sorted(CROSS_MAZE)}, got {num_goals!r}")
-        if isinstance(success_radius, bool) or not isinstance(success_radius, (int, float)) or success_radius <= 0:
-            raise ValueError(f"success_radius must be a positive number (m), got {success_radius!r}")
-        if reward_type not in ("sparse", "dense"):
-            raise ValueError(f"reward_type must be 'sparse' or 'dense', got {reward_type!r}")
-        if goal_observation not in ("relative", "absolute"):
-            raise ValueError(f"goal_observation must be 'relative' or 'absolute', got {goal_observation!r}")
-        if (
-            isinstance(position_noise_range, bool)
-            or not isinstance(position_noise_range, (int, float))
-            or not (0.0 <= position_noise_range < 0.5)
-        ):
-            raise ValueError(f"position_noise_range must be in [0, 0.5) cells, got {position_noise_range!r}")
-        if not isinstance(terminate_when_unhealthy, bool):
-            raise TypeError(f"terminate_when_unhealthy must be a bool, got {terminate_when_unhealthy!r}")
-        if not isinstance(include_cfrc_ext_in_observation, bool):
-            raise TypeError(f"include_cfrc_ext_in_observation must be a bool, got {include_cfrc_ext_in_observation!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise OptionError(f"num_goals must be one of {sorted(CROSS_MAZE)}, got {num_goals!r}")
+        success_radius = check_float("success_radius", success_radius, minimum=0.0, min_inclusive=False)  # m
+        check_choice("reward_type", reward_type, ("sparse", "dense"))
+        check_choice("goal_observation", goal_observation, ("relative", "absolute"))
+        position_noise_range = check_float("position_noise_range", position_noise_range, 0.0, 0.5, max_inclusive=False)
+        terminate_when_unhealthy = check_bool("terminate_when_unhealthy", terminate_when_unhealthy)
+        include_cfrc_ext_in_observation = check_bool("include_cfrc_ext_in_observation", include_cfrc_ext_in_observation)
+        check_optional(check_choice, "render_mode", render_mode, self.metadata["render_modes"])
         for fixed in ("maze_map", "continuing_task", "reset_target", "exclude_current_positions_from_observation"):
             if fixed in kwargs:
-                raise ValueError(f"{fixed} is fixed by AntCrossMazeEnv and cannot be passed")
+                raise OptionError(f"{fixed} is fixed by AntCrossMazeEnv and cannot be passed")
 
         self.maze_env = _CrossAntMaze(
             render_mode=render_mode,

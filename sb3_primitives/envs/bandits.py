@@ -23,16 +23,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_primitives.envs._checks import check_positive_int, is_number
+from sb3_primitives.checks import check_choice, check_float, check_int, check_optional
 
 # action -> (dx, dy) in units of step_size; MLSH order: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
 _MOVES = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
-
-
-def _check_positive(name: str, value: float) -> float:
-    if not is_number(value) or not value > 0:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    return float(value)
 
 
 class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
@@ -58,16 +52,12 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         num_points: int = 2,
         render_mode: str | None = None,
     ) -> None:
-        check_positive_int("max_steps", max_steps)
-        check_positive_int("num_points", num_points)
-        self.step_size = _check_positive("step_size", step_size)
-        self.goal_radius = _check_positive("goal_radius", goal_radius)
-        self.world_size = _check_positive("world_size", world_size)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.max_steps = int(max_steps)
-        self.num_points = int(num_points)
+        self.max_steps = check_int("max_steps", max_steps, minimum=1)
+        self.num_points = check_int("num_points", num_points, minimum=1)
+        self.step_size = check_float("step_size", step_size, minimum=0.0, min_inclusive=False)
+        self.goal_radius = check_float("goal_radius", goal_radius, minimum=0.0, min_inclusive=False)
+        self.world_size = check_float("world_size", world_size, minimum=0.0, min_inclusive=False)
+        self.render_mode = check_optional(check_choice, "render_mode", render_mode, self.metadata["render_modes"])
         # MLSH (world 400): points randint(26, 350), agent clipped to [27, 350]; scaled with world_size
         scale = self.world_size / 400.0
         self.point_low, self.low, self.high = 26.0 * scale, 27.0 * scale, 350.0 * scale

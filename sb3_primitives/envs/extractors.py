@@ -23,6 +23,8 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from sb3_primitives.checks import OptionError, check_int, check_int_list
+
 
 class LinearGRU(nn.Module):
     """
@@ -36,7 +38,8 @@ class LinearGRU(nn.Module):
 
     def __init__(self, input_size: int, hidden_size: int) -> None:
         super().__init__()
-        self.hidden_size = hidden_size
+        input_size = check_int("input_size", input_size, minimum=1)
+        self.hidden_size = hidden_size = check_int("hidden_size", hidden_size, minimum=1)
         self.input_to_hidden = nn.Linear(input_size, 3 * hidden_size)
         self.hidden_to_hidden = nn.Linear(hidden_size, 3 * hidden_size)
         # appendix C: GRU weights and biases ~ U(-sqrt(k), sqrt(k)), k = 1 / hidden_size (also nn.GRU's default)
@@ -98,13 +101,14 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
             raise ValueError(
                 f"observation_space['mission'] must be a 1-D Box of ids (MissionTokenWrapper), got {mission_space}"
             )
-        if len(cnn_channels) == 0 or any(int(c) < 1 for c in cnn_channels):
-            raise ValueError(f"cnn_channels must be positive ints, got {cnn_channels!r}")
+        cnn_channels = tuple(check_int_list("cnn_channels", cnn_channels, minimum=1))
+        if len(cnn_channels) == 0:
+            raise OptionError("cnn_channels must be a non-empty list of integers >= 1, got []")
         side = image_space.shape[1]
         if side - len(cnn_channels) < 1 or image_space.shape[2] - len(cnn_channels) < 1:
             raise ValueError(f"image of side {side} is too small for {len(cnn_channels)} 2x2 convolutions")
-        if embedding_dim < 1 or gru_hidden < 1:
-            raise ValueError(f"embedding_dim and gru_hidden must be positive, got {embedding_dim}, {gru_hidden}")
+        embedding_dim = check_int("embedding_dim", embedding_dim, minimum=1)
+        gru_hidden = check_int("gru_hidden", gru_hidden, minimum=1)
         has_direction = "direction" in observation_space.spaces
         direction_space = observation_space.spaces.get("direction")
         if has_direction and not (isinstance(direction_space, spaces.Discrete) and direction_space.n == 4):

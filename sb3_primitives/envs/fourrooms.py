@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_primitives.envs._checks import check_positive_int
+from sb3_primitives.checks import OptionError, check_choice, check_float, check_int, check_int_list, check_optional
 
 FOUR_ROOMS_LAYOUT = """\
 wwwwwwwwwwwww
@@ -91,28 +91,26 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
         self.n_states = len(self.cells)
 
         if goals is None:
+            num_goals = check_int("num_goals", num_goals)
             if num_goals not in FOUR_ROOMS_GOALS:
-                raise ValueError(f"num_goals must be one of {sorted(FOUR_ROOMS_GOALS)} (or pass goals=...), got {num_goals!r}")
+                raise OptionError(
+                    f"num_goals must be one of {sorted(FOUR_ROOMS_GOALS)} (or pass goals=...), got {num_goals!r}"
+                )
             goals = FOUR_ROOMS_GOALS[num_goals]
-        goals = tuple(tuple(int(v) for v in g) for g in goals)
-        if len(goals) == 0:
-            raise ValueError("goals must contain at least one cell")
+        if isinstance(goals, str) or len(goals) == 0:
+            raise OptionError(f"goals must be a non-empty list of (row, col) cells, got {goals!r}")
+        goals = tuple(tuple(check_int_list("goals", g)) for g in goals)
         for g in goals:
             if len(g) != 2 or g not in self.cell_to_state:
-                raise ValueError(f"goals: {g!r} is not a free (row, col) cell of the four-rooms map")
+                raise OptionError(f"goals: {g!r} is not a free (row, col) cell of the four-rooms map")
         if len(set(goals)) != len(goals):
-            raise ValueError(f"goals must be distinct, got {goals!r}")
-        check_positive_int("max_steps", max_steps)
-        if not 0.0 <= float(success_prob) <= 1.0:
-            raise ValueError(f"success_prob must be in [0, 1], got {success_prob!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise OptionError(f"goals must be distinct, got {goals!r}")
 
         self.goals = goals
         self.goal_states = np.array([self.cell_to_state[g] for g in goals], dtype=np.int64)
-        self.max_steps = int(max_steps)
-        self.success_prob = float(success_prob)
-        self.render_mode = render_mode
+        self.max_steps = check_int("max_steps", max_steps, minimum=1)
+        self.success_prob = check_float("success_prob", success_prob, minimum=0.0, maximum=1.0)
+        self.render_mode = check_optional(check_choice, "render_mode", render_mode, self.metadata["render_modes"])
 
         # Transition table: next_state[s, a] (moving into a wall keeps the state).
         self._next = np.empty((self.n_states, 4), dtype=np.int64)

@@ -48,7 +48,7 @@ from minigrid.envs.fetch import FetchEnv
 from minigrid.envs.unlock import UnlockEnv as _MiniGridUnlockEnv
 from minigrid.envs.unlockpickup import UnlockPickupEnv as _MiniGridUnlockPickupEnv
 
-from sb3_primitives.envs._checks import check_positive_int, is_int
+from sb3_primitives.checks import OptionError, check_bool, check_choice, check_int
 
 PAD_TOKEN = "<pad>"
 
@@ -100,13 +100,12 @@ class _PaperRewardMixin:
 
 
 def _check_common(view_size: int, max_steps: int, decay_reward: bool) -> None:
-    if not is_int(view_size) or view_size < 3 or view_size % 2 == 0:
-        raise ValueError(
-            f"view_size must be an odd int >= 3 (minigrid's rule; the paper's 4 is not allowed), got {view_size!r}"
+    if check_int("view_size", view_size, minimum=3) % 2 == 0:
+        raise OptionError(
+            f"view_size must be an odd integer >= 3 (minigrid's rule; the paper's 4 is not allowed), got {view_size!r}"
         )
-    check_positive_int("max_steps", max_steps)
-    if not isinstance(decay_reward, bool):
-        raise TypeError(f"decay_reward must be a bool, got {type(decay_reward).__name__}")
+    check_int("max_steps", max_steps, minimum=1)
+    check_bool("decay_reward", decay_reward)
 
 
 class PickupEnv(_PaperRewardMixin, FetchEnv):
@@ -135,15 +134,13 @@ class PickupEnv(_PaperRewardMixin, FetchEnv):
         **kwargs: Any,
     ) -> None:
         _check_common(view_size, max_steps, decay_reward)
-        if not is_int(size) or size < 4:
-            raise ValueError(f"size must be an int >= 4, got {size!r}")
-        if not is_int(num_objs) or not 1 <= num_objs <= (size - 2) ** 2 - 1:
-            raise ValueError(f"num_objs must be an int in [1, {(size - 2) ** 2 - 1}] for size={size}, got {num_objs!r}")
-        obj_types = tuple(obj_types)
-        if not obj_types or len(set(obj_types)) != len(obj_types) or not set(obj_types) <= set(self._OBJ_CLASSES):
-            raise ValueError(f"obj_types must be distinct names from {tuple(self._OBJ_CLASSES)}, got {obj_types!r}")
-        self.decay_reward = decay_reward
-        super().__init__(size=size, numObjs=int(num_objs), max_steps=int(max_steps), agent_view_size=int(view_size), **kwargs)
+        size = check_int("size", size, minimum=4)
+        num_objs = check_int("num_objs", num_objs, minimum=1, maximum=(size - 2) ** 2 - 1)  # free cells but the agent's
+        if isinstance(obj_types, str) or len(obj_types) == 0 or len(set(obj_types)) != len(obj_types):
+            raise OptionError(f"obj_types must be distinct names from {tuple(self._OBJ_CLASSES)}, got {obj_types!r}")
+        obj_types = tuple(check_choice("obj_types", name, tuple(self._OBJ_CLASSES)) for name in obj_types)
+        self.decay_reward = bool(decay_reward)
+        super().__init__(size=size, numObjs=num_objs, max_steps=int(max_steps), agent_view_size=int(view_size), **kwargs)
         # FetchEnv.__init__ fixes obj_types to (key, ball) and builds its MissionSpace from it; widen both.
         self.obj_types = list(obj_types)
         self.observation_space["mission"].ordered_placeholders[2] = list(obj_types)
@@ -176,7 +173,7 @@ class UnlockEnv(_PaperRewardMixin, _MiniGridUnlockEnv):
 
     def __init__(self, max_steps: int = 500, view_size: int = 5, decay_reward: bool = False, **kwargs: Any) -> None:
         _check_common(view_size, max_steps, decay_reward)
-        self.decay_reward = decay_reward
+        self.decay_reward = bool(decay_reward)
         super().__init__(max_steps=int(max_steps), agent_view_size=int(view_size), **kwargs)
 
 
@@ -192,7 +189,7 @@ class UnlockPickupEnv(_PaperRewardMixin, _MiniGridUnlockPickupEnv):
 
     def __init__(self, max_steps: int = 500, view_size: int = 5, decay_reward: bool = False, **kwargs: Any) -> None:
         _check_common(view_size, max_steps, decay_reward)
-        self.decay_reward = decay_reward
+        self.decay_reward = bool(decay_reward)
         super().__init__(max_steps=int(max_steps), agent_view_size=int(view_size), **kwargs)
 
 
@@ -214,11 +211,11 @@ class MissionTokenWrapper(gym.ObservationWrapper):
         super().__init__(env)
         if not isinstance(env.observation_space, spaces.Dict) or "mission" not in env.observation_space.spaces:
             raise TypeError(f"env must have a Dict observation space with a 'mission' key, got {env.observation_space}")
-        check_positive_int("max_len", max_len)
+        max_len = check_int("max_len", max_len, minimum=1)
         if vocabulary is not None:
             vocabulary = tuple(vocabulary)
             if len(vocabulary) < 2 or vocabulary[0] != PAD_TOKEN or len(set(vocabulary)) != len(vocabulary):
-                raise ValueError(f"vocabulary must be distinct words starting with {PAD_TOKEN!r}, got {vocabulary!r}")
+                raise OptionError(f"vocabulary must be distinct words starting with {PAD_TOKEN!r}, got {vocabulary!r}")
             self.vocabulary = vocabulary
         self.word_to_id = {w: i for i, w in enumerate(self.vocabulary)}
         self.max_len = int(max_len)
@@ -312,10 +309,8 @@ def make_minigrid_env(task: str, max_mission_len: int = 10, **kwargs: Any) -> gy
     :param kwargs: passed to the task class (``max_steps``, ``view_size``, ``decay_reward``, ``render_mode``, ...)
     :return: the wrapped env
     """
-    if not isinstance(task, str):
-        raise TypeError(f"task must be a str, one of {TASKS}, got {type(task).__name__}")
-    key = task.lower().replace("-", "").replace("_", "")
-    if key not in _TASK_CLASSES:
-        raise ValueError(f"task must be one of {TASKS}, got {task!r}")
+    key = task.lower().replace("-", "").replace("_", "") if isinstance(task, str) else None
+    if key not in _TASK_CLASSES:  # case and "-" / "_" ignored
+        raise OptionError(f"task must be one of {TASKS}, got {task!r}")
     env = _TASK_CLASSES[key](**kwargs)
     return ChannelsFirstImageWrapper(MissionTokenWrapper(env, max_len=max_mission_len))
