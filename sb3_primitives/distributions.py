@@ -78,6 +78,9 @@ class PrimitiveMixtureDistribution(Distribution):
         self.base: Distribution = make_proba_distribution(action_space)
         self.is_categorical = isinstance(self.base, CategoricalDistribution)
         self.action_shape: tuple[int, ...] = () if isinstance(action_space, spaces.Discrete) else tuple(action_space.shape)
+        self.flat_action_shape = (
+            (n_action_params(action_space),) if isinstance(action_space, spaces.Box) else self.action_shape
+        )
         self.log_alpha: th.Tensor
         self.chosen: th.Tensor | None = None  # set once by proba_distribution, never mutated afterwards
         self.n_primitives = 0
@@ -110,7 +113,8 @@ class PrimitiveMixtureDistribution(Distribution):
         if isinstance(self.base, DiagGaussianDistribution):
             assert log_std is not None, "a Box action space needs log_std"
             log_std = log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
-            self.base.proba_distribution(flat, log_std.unsqueeze(0).expand(batch, -1, -1).reshape(batch * n_prim, -1))
+            log_std = log_std.unsqueeze(0).expand(batch, -1, -1).reshape(batch * n_prim, n_params)
+            self.base.proba_distribution(flat, log_std)
         elif self.is_categorical:
             self.logits = th.log_softmax(action_params, dim=-1)  # (B, K, n): fast path, no torch.distributions
         else:
@@ -120,8 +124,9 @@ class PrimitiveMixtureDistribution(Distribution):
     # --- per-primitive quantities -------------------------------------------------------------------------------
     def _expand_actions(self, actions: th.Tensor) -> th.Tensor:
         batch, n_prim = self.batch_size, self.n_primitives
-        actions = actions.reshape(batch, *self.action_shape)
-        return actions.unsqueeze(1).expand(batch, n_prim, *self.action_shape).reshape(batch * n_prim, *self.action_shape)
+        shape = self.flat_action_shape  # a Box's Gaussian is over the flattened action (2-D Box spaces)
+        actions = actions.reshape(batch, *shape)
+        return actions.unsqueeze(1).expand(batch, n_prim, *shape).reshape(batch * n_prim, *shape)
 
     def primitive_log_prob(self, actions: th.Tensor) -> th.Tensor:
         """:return: ``log pi_k(a)`` for every primitive, ``(batch, K)``."""
@@ -199,8 +204,24 @@ class PrimitiveMixtureDistribution(Distribution):
         :param deterministic: ``argmax alpha`` and the primitive's mode
         :return: the actions ``(batch, *action_shape)`` and the acting primitive ``(batch,)``
         """
+        if self.is_categorical and not deterministic and self.selection != "argmax":
+            # (k, a) ~ alpha_k pi_k(a) in one draw over the K * n joint outcomes (same law as k ~ alpha, a ~ pi_k)
+            n = self.logits.shape[-1]
+            flat = sample_categorical(
+                (self.log_alpha.unsqueeze(-1) + self.logits).reshape(self.batch_size, self.n_primitives * n)
+            )
+            return flat % n, flat // n
         chosen = self.select_primitive(deterministic)
         return self.gather_primitive(self.primitive_actions(deterministic), chosen), chosen
+
+    def log_prob_with_choice(self, actions: th.Tensor, chosen: th.Tensor) -> th.Tensor:
+        """
+        :param actions: Actions ``(batch, *action_shape)``
+        :param chosen: The primitive that acted ``(batch,)``
+        :return: the log-prob the update uses for (chosen, actions): joint in ``sample`` mode, ``log pi_k(a)`` in
+            ``argmax`` mode, the mixture's in ``mixture`` mode (as if the distribution was built with ``chosen``)
+        """
+        return self.combine_log_prob(self.log_alpha, self.primitive_log_prob(actions), chosen)
 
     def get_actions(self, deterministic: bool = False) -> th.Tensor:
         return self.act(deterministic)[0]

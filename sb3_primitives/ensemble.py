@@ -224,9 +224,17 @@ class PrimitiveOutputs(NamedTuple):
     values: th.Tensor | None  # (B, K) V_k
 
 
-def gaussian_kl(mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
-    """KL(N(mean, exp(log_std)^2) || N(0, I)) summed over the last axis (paper eq. 1)."""
-    return 0.5 * (mean.square() + th.exp(2 * log_std) - 1.0 - 2 * log_std).sum(-1)
+def gaussian_kl(mean: th.Tensor, log_std: th.Tensor, std: th.Tensor | None = None) -> th.Tensor:
+    """
+    KL(N(mean, exp(log_std)^2) || N(0, I)) summed over the last axis (paper eq. 1).
+
+    :param mean: Mean ``(..., d)``
+    :param log_std: Log-std ``(..., d)``
+    :param std: ``exp(log_std)`` if already computed
+    :return: ``(...)``
+    """
+    std = th.exp(log_std) if std is None else std
+    return 0.5 * (mean.square() + std.square() - 2 * log_std).sum(-1) - 0.5 * mean.shape[-1]
 
 
 class PrimitiveEnsemble(nn.Module):
@@ -398,8 +406,9 @@ class PrimitiveEnsemble(nn.Module):
         encoded = self.encoder(latent_pi)  # (K, B, 2d)
         mean = encoded[..., :d]
         log_std = encoded[..., d:].clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
-        z = mean if noise is None else mean + th.exp(log_std) * noise.transpose(0, 1)  # reparameterised sample
-        info_costs = gaussian_kl(mean, log_std).T  # (B, K), paper eq. 1
+        std = th.exp(log_std)
+        z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample
+        info_costs = gaussian_kl(mean, log_std, std).T  # (B, K), paper eq. 1
         if self.gating == "information":
             gate_logits = info_costs if self.temperature == 1.0 else info_costs / self.temperature  # paper eq. 2
         else:

@@ -35,8 +35,8 @@ def isolate(x: th.Tensor) -> th.Tensor:
     :param x: ``(B, K)``
     :return: ``(B, K, K)``
     """
-    detached = x.detach()
-    return detached.unsqueeze(1) + th.diag_embed(x - detached)
+    eye = th.eye(x.shape[-1], dtype=th.bool, device=x.device)
+    return th.where(eye, x.unsqueeze(1), x.detach().unsqueeze(1))  # one op; gradient on the diagonal only
 
 
 def isolated_log_alpha(gate_logits: th.Tensor, gating: str) -> th.Tensor:

@@ -24,6 +24,7 @@ from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRollou
 from sb3_primitives.checks import check_bool, check_choice, check_float
 from sb3_primitives.losses import REWARD_SHARE_BASELINES, LossCoefficients, primitive_losses
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
+from sb3_primitives.usage import record_usage, usage_statistics
 
 # The SB3 code reproduced here (and in policies.predict_primitive) follows this version; tests/test_compat.py fails
 # when the installed SB3's copies differ from it (hashes of inspect.getsource).
@@ -252,16 +253,8 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
 
     def _log_primitives(self, rollout_buffer: PrimitivesRolloutBuffer) -> None:
         """Per-primitive usage (share of steps acted), mean alpha, mean L_k and H(alpha) of the last rollout."""
-        k = self.policy.n_primitives
-        alphas = rollout_buffer.alphas.reshape(-1, k)
-        usage = np.bincount(rollout_buffer.chosen.reshape(-1), minlength=k) / alphas.shape[0]
-        mean_alpha, mean_cost = alphas.mean(0), rollout_buffer.info_costs.reshape(-1, k).mean(0)
-        alpha_entropy = -(alphas * np.log(np.clip(alphas, 1e-12, None))).sum(-1).mean()
-        for i in range(k):  # logging only
-            self.logger.record(f"primitives/usage_{i}", float(usage[i]))
-            self.logger.record(f"primitives/alpha_{i}", float(mean_alpha[i]))
-            self.logger.record(f"primitives/info_cost_{i}", float(mean_cost[i]))
-        self.logger.record("primitives/alpha_entropy", float(alpha_entropy))
+        stats = usage_statistics(rollout_buffer.alphas, rollout_buffer.chosen, rollout_buffer.info_costs)
+        record_usage(self.logger, stats, prefix="primitives")
 
     def _loss_coefficients(self) -> LossCoefficients:
         return LossCoefficients(

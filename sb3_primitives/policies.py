@@ -377,8 +377,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         noise = None if deterministic else self.sample_noise(self._batch_size(obs))
         outputs = self.primitive_forward(obs, noise, with_values=with_values)
         self._check_finite(outputs)
-        actions, chosen = self.distribution_from_outputs(outputs).act(deterministic)
-        log_prob = self.distribution_from_outputs(outputs, chosen=chosen).log_prob(actions)
+        distribution = self.distribution_from_outputs(outputs)
+        actions, chosen = distribution.act(deterministic)
+        log_prob = distribution.log_prob_with_choice(actions, chosen)
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         alpha = outputs.log_alpha.exp()
         return PrimitiveAction(

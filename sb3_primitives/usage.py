@@ -80,6 +80,8 @@ def usage_statistics(alphas: np.ndarray, chosen: np.ndarray, info_costs: np.ndar
         )
     if alphas.shape[0] == 0:
         raise ValueError("usage_statistics needs at least one step")
+    if not (np.isfinite(alphas).all() and np.isfinite(info_costs).all()):  # never report NaN as a collapse
+        raise ValueError("alphas and info_costs must be finite: the policy produced NaN / inf (see its parameters)")
     if not np.issubdtype(chosen.dtype, np.integer) or chosen.min() < 0 or chosen.max() >= k:
         raise ValueError(f"chosen must hold integers in [0, {k}), got values in [{chosen.min()}, {chosen.max()}]")
     usage = np.bincount(chosen, minlength=k) / alphas.shape[0]

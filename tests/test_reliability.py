@@ -1,0 +1,215 @@
+"""Reliability (issue 15): no silent NaN, train / eval modes that reach every submodule, bad inputs refused clearly,
+2-D Box actions and empty batches as in stock SB3, and a property-style run over random spaces."""
+
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from sb3_primitives import A2C, PPO, InfoBottleneckEnsemblePolicy
+from sb3_primitives.checks import OptionError
+from sb3_primitives.usage import usage_statistics
+
+
+class SpaceEnv(gym.Env):
+    """Random observations in ``observation_space``; optional NaN / inf injected at one step; episodes of 8 steps."""
+
+    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space, bad_step: int = -1, bad: str = "obs"):
+        self.observation_space, self.action_space = observation_space, action_space
+        self.bad_step, self.bad, self.t, self.n = bad_step, bad, 0, 0
+
+    def _obs(self):
+        obs = self.observation_space.sample()
+        if self.n == self.bad_step and self.bad == "obs":
+            obs = np.full_like(obs, np.nan)
+        return obs
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.observation_space.seed(seed)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        assert self.action_space.contains(np.asarray(action, dtype=self.action_space.dtype)) or isinstance(
+            self.action_space, spaces.Box
+        ), action
+        self.t += 1
+        self.n += 1
+        reward = float(np.inf) if (self.n == self.bad_step and self.bad == "reward") else float(np.random.rand())
+        return self._obs(), reward, False, self.t >= 8, {}
+
+
+BOX = spaces.Box(-1, 1, (3,), dtype=np.float32)
+
+
+# --- case 1: one NaN / inf fails fast ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", [PPO, A2C])
+@pytest.mark.parametrize("bad", ["obs", "reward"])
+def test_nan_in_env_raises(algo, bad):
+    env = SpaceEnv(BOX, spaces.Discrete(3), bad_step=5, bad=bad)
+    model = algo("MlpPolicy", env, n_steps=16, seed=0, **({"batch_size": 16} if algo is PPO else {}))
+    with pytest.raises(ValueError, match="non-finite"):
+        model.learn(64)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+
+
+def test_nan_parameters_and_observation_refused_by_predict():
+    model = PPO("MlpPolicy", SpaceEnv(BOX, spaces.Discrete(3)), n_steps=16, batch_size=16)
+    with pytest.raises(ValueError, match="non-finite"):
+        model.predict(np.full(3, np.nan, dtype=np.float32))
+    with th.no_grad():
+        model.policy.ensemble.action_net.weight.fill_(np.nan)
+    with pytest.raises(ValueError, match="non-finite"):
+        model.predict(np.zeros(3, dtype=np.float32), deterministic=True)
+
+
+def test_usage_statistics_refuse_nan():
+    """A NaN alpha is not reported as a collapse onto primitive 0."""
+    with pytest.raises(ValueError, match="finite"):
+        usage_statistics(np.full((4, 2), np.nan), np.zeros(4, dtype=np.int64), np.zeros((4, 2)))
+
+
+# --- case 2: train / eval modes reach the stacked extractors ------------------------------------------------------------
+class NormDropoutExtractor(BaseFeaturesExtractor):
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 8):
+        super().__init__(observation_space, features_dim)
+        self.net = nn.Sequential(nn.Linear(observation_space.shape[0], 8), nn.BatchNorm1d(8), nn.Dropout(0.5), nn.ReLU())
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return self.net(x)
+
+
+def test_dropout_and_batchnorm_follow_training_mode():
+    kwargs = dict(features_extractor_class=NormDropoutExtractor, n_primitives=2)
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=16, n_epochs=1, seed=0, policy_kwargs=kwargs)
+    extractor = model.policy.features_extractor
+    running_mean = extractor.stacked_buffer__net__1__running_mean.clone()
+    model.learn(64)  # rollouts with one env in eval mode (BatchNorm needs > 1 value per channel when training)
+    assert not th.equal(running_mean, extractor.stacked_buffer__net__1__running_mean)  # updated in train()
+    obs = np.zeros(4, dtype=np.float32)
+    assert len({int(model.predict(obs, deterministic=True)[0]) for _ in range(20)}) == 1
+    model.policy.set_training_mode(True)
+    assert extractor.template.training
+    model.policy.set_training_mode(False)
+    assert not extractor.template.training
+
+
+# --- case 3: an initial encoder log-std the clamp would freeze ------------------------------------------------------------
+@pytest.mark.parametrize("value", [2.5, -10.5, float("nan"), float("inf")])
+def test_encoder_log_std_init_outside_clamp_refused(value):
+    with pytest.raises(ValueError, match=r"encoder_log_std_init must be a finite number >= -10 and <= 2"):
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=dict(encoder_log_std_init=value))
+
+
+# --- case 5: 2-D Box actions and empty batches ------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", [PPO, A2C])
+def test_2d_box_actions(algo):
+    env = SpaceEnv(BOX, spaces.Box(-1, 1, (2, 3), dtype=np.float32))
+    model = algo("MlpPolicy", env, n_steps=16, seed=0, **({"batch_size": 8} if algo is PPO else {}))
+    model.learn(32)
+    assert model.predict(np.zeros(3, dtype=np.float32))[0].shape == (2, 3)
+    assert model.predict(np.zeros((5, 3), dtype=np.float32), deterministic=True)[0].shape == (5, 2, 3)
+
+
+@pytest.mark.parametrize("action_space", [spaces.Discrete(3), spaces.Box(-1, 1, (2,)), spaces.Box(-1, 1, (2, 2))])
+def test_empty_batch(action_space):
+    """(MultiDiscrete / MultiBinary go through torch.distributions, which refuses an empty batch, as in stock SB3.)"""
+    model = PPO("MlpPolicy", SpaceEnv(BOX, action_space), n_steps=16, batch_size=16)
+    actions, _ = model.predict(np.zeros((0, 3), dtype=np.float32))
+    assert actions.shape == (0, *action_space.shape)
+
+
+# --- case 7: one family of option checks ----------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(share_primitive_trunk="False"), "share_primitive_trunk must be a bool"),
+        (dict(decoder_net_arch=[True]), "decoder_net_arch must be a list of integers"),
+        (dict(n_primitives=np.float32(2)), "n_primitives must be an integer"),
+        (dict(net_arch=dict(pi=[8], qf=[8])), "net_arch"),
+    ],
+)
+def test_policy_options_refused(kwargs, match):
+    with pytest.raises(OptionError, match=match):
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=kwargs)
+
+
+def test_numpy_scalars_accepted():
+    model = PPO(
+        "MlpPolicy",
+        "CartPole-v1",
+        n_steps=16,
+        batch_size=16,
+        beta_ind=np.float32(0.5),
+        reward_split=np.bool_(True),
+        policy_kwargs=dict(n_primitives=np.int64(2), temperature=np.float32(0.5), decoder_net_arch=np.array([4])),
+    )
+    assert model.beta_ind == 0.5 and model.policy.n_primitives == 2 and model.policy.decoder_net_arch == [4]
+
+
+# --- property-style: random spaces ------------------------------------------------------------------------------------------
+def random_spaces(rng: np.random.Generator) -> tuple[spaces.Space, spaces.Space]:
+    action = [
+        spaces.Discrete(int(rng.integers(2, 5))),
+        spaces.MultiDiscrete(rng.integers(2, 4, size=int(rng.integers(1, 3)))),
+        spaces.MultiBinary(int(rng.integers(1, 4))),
+        spaces.Box(-1, 1, tuple(int(n) for n in rng.integers(1, 3, size=int(rng.integers(1, 3)))), dtype=np.float32),
+    ][int(rng.integers(4))]
+    obs_kind = int(rng.integers(3))
+    if obs_kind == 0:
+        obs = spaces.Box(-2, 2, tuple(int(n) for n in rng.integers(1, 4, size=int(rng.integers(1, 3)))), dtype=np.float32)
+    elif obs_kind == 1:
+        obs = spaces.Dict({"a": spaces.Box(-1, 1, (2,), dtype=np.float32), "b": spaces.Discrete(3)})
+    else:
+        obs = spaces.Box(0, 255, (36, 36, 1), dtype=np.uint8)
+    return obs, action
+
+
+PROPERTY_SCRIPT = """
+import sys, numpy as np
+from sb3_primitives import PPO, A2C
+algo = {"PPO": PPO, "A2C": A2C}[sys.argv[1]]
+model = algo.load(sys.argv[2])
+obs = np.load(sys.argv[3], allow_pickle=True).item()
+np.save(sys.argv[4], model.predict(obs["x"], deterministic=True)[0])
+"""
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_spaces_train_finite_and_reload(seed, tmp_path):
+    rng = np.random.default_rng(seed)
+    obs_space, action_space = random_spaces(rng)
+    algo = [PPO, A2C][seed % 2]
+    image = obs_space.dtype == np.uint8
+    policy = {spaces.Dict: "MultiInputPolicy"}.get(type(obs_space), "CnnPolicy" if image else "MlpPolicy")
+    env = SpaceEnv(obs_space, action_space)
+    kwargs = dict(n_steps=16, batch_size=8, n_epochs=2) if algo is PPO else dict(n_steps=8)
+    policy_kwargs = dict(n_primitives=int(rng.integers(1, 4)), selection=["mixture", "sample", "argmax"][seed % 3])
+    if policy == "CnnPolicy":
+        policy_kwargs["features_extractor_kwargs"] = dict(features_dim=16)
+    model = algo(policy, env, seed=seed, policy_kwargs=policy_kwargs, **kwargs)
+    model.learn(32)
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+    assert isinstance(model.policy, InfoBottleneckEnsemblePolicy)
+    obs_space.seed(seed)
+    batch = [obs_space.sample() for _ in range(4)]
+    x = {k: np.stack([b[k] for b in batch]) for k in batch[0]} if isinstance(obs_space, spaces.Dict) else np.stack(batch)
+    actions, _ = model.predict(x, deterministic=True)
+    assert actions.shape == (4, *action_space.shape)
+    single, _ = model.predict(batch[0])
+    assert single.shape == action_space.shape
+    model.save(tmp_path / "model.zip")
+    np.save(tmp_path / "obs.npy", {"x": x}, allow_pickle=True)
+    subprocess.run(
+        [sys.executable, "-c", PROPERTY_SCRIPT, type(model).__name__.replace("Primitives", ""), str(tmp_path / "model.zip"),
+         str(tmp_path / "obs.npy"), str(tmp_path / "actions.npy")],
+        check=True,
+    )  # fmt: skip
+    np.testing.assert_array_equal(np.load(tmp_path / "actions.npy"), actions)
