@@ -1,4 +1,4 @@
-"""Rollout buffers that keep what the competitive update needs per step (DESIGN.md §2).
+"""Rollout buffers that keep what the competitive update needs per step (docs/DESIGN.md §2).
 
 Beyond SB3's fields they store the encoder noise ``eps`` (K x d), the selection weights ``alpha`` (K), the primitive
 that acted, the per-primitive values ``V_k``, the split rewards ``r_k = alpha_k r`` (with each primitive's own

@@ -1,4 +1,4 @@
-"""Action distributions of an ensemble of primitives (DESIGN.md §1).
+"""Action distributions of an ensemble of primitives (docs/DESIGN.md §1).
 
 Each primitive's decoder ``pi_k(a | z_k)`` is one of SB3's own distributions (Categorical, MultiCategorical,
 Bernoulli, diagonal Gaussian), evaluated for all primitives at once on a ``(batch * K)`` flattened batch. The ensemble

@@ -1,4 +1,4 @@
-"""The competitive update of one minibatch, every term in one place (paper eq. 5; DESIGN.md §2 of the project notes).
+"""The competitive update of one minibatch, every term in one place (paper eq. 5; docs/DESIGN.md §2).
 
 :func:`primitive_losses` builds the loss that PrimitivesPPO and PrimitivesA2C minimise; they differ only in the
 surrogate they pass in (PPO's clipped ratio, A2C's log-prob). Per primitive k (paper eq. 5)::
@@ -27,7 +27,7 @@ from sb3_primitives.distributions import PrimitiveMixtureDistribution
 
 def isolate(x: th.Tensor) -> th.Tensor:
     """
-    ``M[b, k, j] = x[b, j]`` with only the diagonal ``j == k`` carrying gradient (DESIGN.md §2).
+    ``M[b, k, j] = x[b, j]`` with only the diagonal ``j == k`` carrying gradient (docs/DESIGN.md §2).
 
     Row k is the same tensor as ``x`` in value, but gradients flow only through ``x[:, k]``: computing a loss from row
     k moves only primitive k's parameters.
@@ -202,7 +202,7 @@ def primitive_losses(
         rollout_data.observations, actions, rollout_data.noise, rollout_data.chosen
     )
     values_k = outputs.values
-    # Normalize advantage: one shared scale (DESIGN.md §2)
+    # Normalize advantage: one shared scale (docs/DESIGN.md §2)
     advantages_k = rollout_data.advantages_k
     if coefs.normalize_advantage and len(advantages_k) > 1:
         advantages_k = normalize_advantages(advantages_k)

@@ -54,7 +54,7 @@ def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
 
 class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     """
-    The competitive information-bottleneck update (DESIGN.md §2), mixed into SB3's PPO / A2C (put it first in the
+    The competitive information-bottleneck update (docs/DESIGN.md §2), mixed into SB3's PPO / A2C (put it first in the
     bases: ``class PrimitivesPPO(PrimitivesOnPolicyMixin, PPO)``).
 
     :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5)

@@ -1,6 +1,6 @@
 """InfoBottleneckEnsemblePolicy: K information-constrained primitives selected without a meta-controller.
 
-Paper §3.1–3.2 (DESIGN.md §1 of the project notes): primitive k encodes the observation into
+Paper §3.1–3.2 (docs/DESIGN.md §1): primitive k encodes the observation into
 ``z_k ~ N(mu_k(s), sigma_k(s)^2)``, pays the information cost ``L_k = KL(N(mu_k, sigma_k^2) || N(0, I))`` and decodes
 an action distribution ``pi_k(a | z_k)``; the selection weights are ``alpha = softmax(L / tau)`` (eq. 2). Each primitive
 also has a value head ``V_k`` for its share of the reward; SB3 sees ``V = sum_k V_k``.
@@ -143,7 +143,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param optimizer_kwargs: Optimizer keyword arguments
     :param n_primitives: Number of primitives K
     :param latent_dim: Size of each primitive's encoder output z_k
-    :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (DESIGN.md §1)
+    :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (docs/DESIGN.md §1)
     :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``
     :param gating: ``"information"`` (the paper) or ``"learned"`` (an explicit gate network over the same primitives:
         the paper's "explicit high-level policy" baseline)

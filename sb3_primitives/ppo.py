@@ -1,4 +1,4 @@
-"""PrimitivesPPO: SB3's PPO with the competitive information-bottleneck update (paper §3, DESIGN.md §2)."""
+"""PrimitivesPPO: SB3's PPO with the competitive information-bottleneck update (paper §3, docs/DESIGN.md §2)."""
 
 from typing import Any, ClassVar, TypeVar
 
