@@ -1,0 +1,82 @@
+"""benchmarks/learning.py: its statistics, and one tiny end-to-end run (the benchmark itself is not part of CI)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+
+import numpy as np
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _runs(path: str) -> list[dict]:
+    with open(path) as f:
+        return json.load(f)["runs"]
+
+
+@pytest.fixture(scope="module")
+def learning():
+    spec = importlib.util.spec_from_file_location("benchmarks_learning", os.path.join(ROOT, "benchmarks", "learning.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_iqm(learning):
+    assert learning.iqm(np.array([1.0, 2.0, 3.0, 4.0])) == pytest.approx(2.5)  # cuts 1 each end
+    assert learning.iqm(np.array([0.0, 10.0, 11.0, 12.0, 100.0])) == pytest.approx(11.0)
+    assert learning.iqm(np.array([5.0, 7.0])) == pytest.approx(6.0)  # nothing cut below 4 values
+    rows = np.array([[1.0, 2.0, 3.0, 4.0], [4.0, 3.0, 2.0, 1.0]])
+    np.testing.assert_allclose(learning.iqm(rows, axis=-1), [2.5, 2.5])
+
+
+def test_bootstrap_ci(learning):
+    low, high = learning.bootstrap_ci([3.0, 3.0, 3.0], np.median)
+    assert low == high == 3.0
+    values = np.arange(10.0)
+    low, high = learning.bootstrap_ci(values, np.median, n_resamples=2000, seed=0)
+    assert low < np.median(values) < high
+    assert (low, high) == learning.bootstrap_ci(values, np.median, n_resamples=2000, seed=0)  # seeded
+
+
+def test_frames_to_reach(learning):
+    frames = [0, 100, 200, 300]
+    assert learning.frames_to_reach(frames, [50.0, 10.0, 60.0, 70.0], 60.0) == 200
+    assert learning.frames_to_reach(frames, [90.0, 10.0, 20.0, 30.0], 60.0) is None  # frame 0 does not count
+    np.testing.assert_allclose(learning.median_curve([[1, 2, 3], [3, 4, 5], [2, 9]]), [2, 4])
+
+
+def test_model_kwargs(learning):
+    case = dict(kwargs=dict(gamma=0.9, learning_rate="lin_1e-3"), policy_kwargs=dict(net_arch=[8]))
+    stock, kwargs = learning.model_kwargs(case, {"policy_kwargs": {"n_primitives": 2}, "beta_ind": 0.0})
+    assert not stock
+    assert kwargs["policy_kwargs"] == {"net_arch": [8], "n_primitives": 2}
+    assert kwargs["beta_ind"] == 0.0 and kwargs["gamma"] == 0.9
+    assert kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
+    stock, kwargs = learning.model_kwargs(case, {"stock": True})
+    assert stock and "stock" not in kwargs
+    name, value = learning.parse_variant('k2={"policy_kwargs": {"n_primitives": 2}}')
+    assert name == "k2" and value == {"policy_kwargs": {"n_primitives": 2}}
+
+
+@pytest.mark.slow
+def test_end_to_end_and_resume(learning, tmp_path, monkeypatch, capsys):
+    tiny = dict(learning.HYPERPARAMS["identity_discrete-a2c"], budget=100, final_episodes=2, checkpoint_episodes=1)
+    tiny.update(eval_envs=1, usage_episodes=1, env_kwargs=dict(dim=2, ep_length=10))
+    monkeypatch.setitem(learning.HYPERPARAMS, "tiny-a2c", tiny)
+    out = str(tmp_path / "results.json")
+    args = ["--cases", "tiny-a2c", "--seeds", "0", "--variants", "stock", "k1_flat", "--x2", "k1_flat", "--out", out]
+    learning.main(args)
+    runs = _runs(out)
+    assert sorted((r["variant"], r["mult"]) for r in runs) == [("k1_flat", 1), ("k1_flat", 2), ("stock", 1)]
+    for r in runs:
+        assert len(r["curve"]) == len(r["checkpoints"]) == 10 * r["mult"] + 1
+        assert r["curve"][-1] == r["final"]["mean"]
+        assert (r["usage"] is None) == (r["variant"] == "stock")
+    assert "tiny-a2c" in capsys.readouterr().out
+    learning.main([*args, "--resume"])
+    assert "0 runs to do" in capsys.readouterr().out
+    assert len(_runs(out)) == 3
