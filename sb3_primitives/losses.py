@@ -148,16 +148,25 @@ def a2c_surrogate(log_prob_k: th.Tensor, advantages_k: th.Tensor) -> th.Tensor:
     return -(advantages_k * log_prob_k).sum(-1).mean()
 
 
-def normalize_advantages(advantages_k: th.Tensor) -> th.Tensor:
+ADVANTAGE_NORMALIZATIONS = ("shared", "per_primitive")
+
+
+def normalize_advantages(advantages_k: th.Tensor, mode: str = "shared") -> th.Tensor:
     """
-    Center each primitive's advantage, scale all by one shared factor: the std of the total advantage.
-    A rarely active primitive keeps a small advantage, and the normalised totals equal SB3's normalised advantage.
+    Center each primitive's advantage and scale it.
+
+    ``"shared"`` (default): one factor for all, the std of the total advantage: a rarely active primitive keeps a small
+    advantage, and the normalised totals equal SB3's normalised advantage. ``"per_primitive"``: each by its own std, so
+    every primitive's surrogate has SB3's scale whatever its share of the reward (about 1 / K of it at uniform alpha).
 
     :param advantages_k: ``(B, K)``
+    :param mode: ``"shared"`` or ``"per_primitive"``
     :return: ``(B, K)``
     """
-    total = advantages_k.sum(-1)
-    return (advantages_k - advantages_k.mean(0, keepdim=True)) / (total.std() + 1e-8)
+    centered = advantages_k - advantages_k.mean(0, keepdim=True)
+    if mode == "per_primitive":
+        return centered / (advantages_k.std(0, keepdim=True) + 1e-8)
+    return centered / (advantages_k.sum(-1).std() + 1e-8)
 
 
 class LossCoefficients(NamedTuple):
@@ -171,6 +180,7 @@ class LossCoefficients(NamedTuple):
     reward_share_baseline: str = "mean"
     reward_split: bool = True
     normalize_advantage: bool = True
+    advantage_normalization: str = "shared"
 
 
 Surrogate = Callable[[th.Tensor, th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor | None]]
@@ -205,7 +215,7 @@ def primitive_losses(
     # Normalize advantage: one shared scale (docs/DESIGN.md §2)
     advantages_k = rollout_data.advantages_k
     if coefs.normalize_advantage and len(advantages_k) > 1:
-        advantages_k = normalize_advantages(advantages_k)
+        advantages_k = normalize_advantages(advantages_k, coefs.advantage_normalization)
 
     # E[r_k] through pi: primitive k's log-prob with every other primitive detached, its own advantage
     information_gate = policy.gating == "information"

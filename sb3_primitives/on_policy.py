@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
 from sb3_primitives.checks import check_bool, check_choice, check_float
-from sb3_primitives.losses import REWARD_SHARE_BASELINES, LossCoefficients, primitive_losses
+from sb3_primitives.losses import ADVANTAGE_NORMALIZATIONS, REWARD_SHARE_BASELINES, LossCoefficients, primitive_losses
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
 from sb3_primitives.usage import record_usage, usage_statistics
 
@@ -65,21 +65,32 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     :param reward_share_coef: Weight of the reward-share term ``-sum_t sum_k r_t alpha_k(s_t)`` (information gating
         only): the direct gradient of ``r_k = alpha_k r``
     :param reward_share_baseline: ``"mean"`` (subtract the batch's mean reward in that term) or ``"none"``
+    :param advantage_normalization: With ``normalize_advantage``: ``"shared"`` (one scale, the total advantage's std)
+        or ``"per_primitive"`` (each primitive's own std)
     """
 
     policy: InfoBottleneckEnsemblePolicy
-    rollout_buffer: PrimitivesRolloutBuffer
+    rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer
     target_kl: float | None = None
     normalize_advantage: bool = True
 
     def _init_primitives(
-        self, beta_ind: float, beta_reg: float, reward_split: bool, reward_share_coef: float, reward_share_baseline: str
+        self,
+        beta_ind: float,
+        beta_reg: float,
+        reward_split: bool,
+        reward_share_coef: float,
+        reward_share_baseline: str,
+        advantage_normalization: str = "shared",
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
         self.reward_share_coef = check_float("reward_share_coef", reward_share_coef, minimum=0.0)
         self.reward_split = check_bool("reward_split", reward_split)
         self.reward_share_baseline = check_choice("reward_share_baseline", reward_share_baseline, REWARD_SHARE_BASELINES)
+        self.advantage_normalization = check_choice(
+            "advantage_normalization", advantage_normalization, ADVANTAGE_NORMALIZATIONS
+        )
 
     @property
     def _n_train_epochs(self) -> int:
@@ -151,7 +162,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         rewards ``r_k = alpha_k r``; each primitive bootstraps its own share at a timeout.
         """
         assert isinstance(rollout_buffer, (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer))
-        assert self._last_obs is not None, "No previous observation was provided"  # type: ignore[has-type]
+        assert self._last_obs is not None, "No previous observation was provided"
         # Switch to eval mode (this affects batch norm / dropout)
         self.policy.set_training_mode(False)
 
@@ -163,9 +174,9 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 # Convert to pytorch tensor or to TensorDict
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                actions, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
-            actions = actions.cpu().numpy()
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                action_tensor, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
+            actions = action_tensor.cpu().numpy()  # primitives: rollout_step is typed (SB3: self.policy(...) -> Any)
 
             # Rescale and perform action
             clipped_actions = actions
@@ -218,10 +229,10 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 extras.noise, extras.alpha, extras.chosen, extras.values, rewards_k, env_rewards, extras.info_costs
             )
             rollout_buffer.add(
-                self._last_obs,
+                self._last_obs,  # type: ignore[arg-type]
                 actions,
                 rewards,
-                self._last_episode_starts,
+                self._last_episode_starts,  # type: ignore[arg-type]
                 values,
                 log_probs,
             )
@@ -230,7 +241,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
 
         with th.no_grad():
             # Compute value for the last timestep
-            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))
+            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))  # type: ignore[arg-type]
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
 
@@ -251,7 +262,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         """:return: the current clip range and value clip range (None for A2C)."""
         return None, None
 
-    def _log_primitives(self, rollout_buffer: PrimitivesRolloutBuffer) -> None:
+    def _log_primitives(self, rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer) -> None:
         """Per-primitive usage (share of steps acted), mean alpha, mean L_k and H(alpha) of the last rollout."""
         stats = usage_statistics(rollout_buffer.alphas, rollout_buffer.chosen, rollout_buffer.info_costs)
         record_usage(self.logger, stats, prefix="primitives")
@@ -266,6 +277,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             reward_share_baseline=self.reward_share_baseline,
             reward_split=self.reward_split,
             normalize_advantage=self.normalize_advantage,
+            advantage_normalization=getattr(self, "advantage_normalization", "shared"),  # absent in 0.1.0 saves
         )
 
     def train(self) -> None:

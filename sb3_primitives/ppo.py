@@ -26,11 +26,13 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
     :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
     :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
+    :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (one scale for every primitive's
+        advantage: the total's std) or ``"per_primitive"`` (each its own std; losses.normalize_advantages)
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = POLICY_ALIASES
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(POLICY_ALIASES)
 
     def __init__(
         self,
@@ -64,11 +66,14 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         reward_split: bool = True,
         reward_share_coef: float = 1.0,
         reward_share_baseline: str = "mean",
+        advantage_normalization: str = "shared",
         _init_setup_model: bool = True,
     ):
         if use_sde:
             raise ValueError("use_sde=True is not supported by PrimitivesPPO: use use_sde=False")
-        self._init_primitives(beta_ind, beta_reg, reward_split, reward_share_coef, reward_share_baseline)
+        self._init_primitives(
+            beta_ind, beta_reg, reward_split, reward_share_coef, reward_share_baseline, advantage_normalization
+        )
         super().__init__(
             policy,
             env,

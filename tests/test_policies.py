@@ -375,3 +375,19 @@ def test_bad_arguments_algorithm():
     for action_space in (spaces.Dict({"a": spaces.Discrete(2)}), spaces.Tuple((spaces.Discrete(2),))):
         with pytest.raises(TypeError, match="action_space"):
             InfoBottleneckEnsemblePolicy(spaces.Box(-1, 1, (3,)), action_space, lambda _: 1e-3)
+
+
+def test_normalize_advantages():
+    """shared: the normalised totals are SB3's normalised advantage; per_primitive: every column has unit scale."""
+    from sb3_primitives.losses import normalize_advantages
+
+    th.manual_seed(0)
+    advantages_k = th.randn(64, 3) * th.tensor([1.0, 0.1, 5.0]) + 2.0
+    total = advantages_k.sum(-1)
+    shared = normalize_advantages(advantages_k, "shared")
+    th.testing.assert_close(shared.sum(-1), (total - total.mean()) / (total.std() + 1e-8))
+    per = normalize_advantages(advantages_k, "per_primitive")
+    th.testing.assert_close(per.mean(0), th.zeros(3), atol=1e-6, rtol=0)
+    th.testing.assert_close(per.std(0), th.ones(3), atol=1e-4, rtol=0)
+    with pytest.raises(ValueError, match="advantage_normalization"):
+        PPO("MlpPolicy", "CartPole-v1", advantage_normalization="own")
