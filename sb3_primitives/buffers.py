@@ -8,7 +8,7 @@ them (explained variance, callbacks) keeps working.
 """
 
 from collections.abc import Generator
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -38,19 +38,11 @@ _PRIMITIVE_FIELDS = ("noise", "alphas", "chosen", "values_k", "advantages_k", "r
 _PER_STEP_FIELDS = ("chosen", "env_rewards")
 
 
-class _PrimitiveFieldsMixin:
-    """Per-primitive storage and GAE, shared by the Box and Dict buffers (put before SB3's class in the bases)."""
-
-    buffer_size: int
-    n_envs: int
-    pos: int
-    gamma: float
-    gae_lambda: float
-    generator_ready: bool
-    episode_starts: np.ndarray
-    values: np.ndarray
-    advantages: np.ndarray
-    returns: np.ndarray
+class _PrimitiveFieldsMixin(RolloutBuffer):
+    """
+    Per-primitive storage and GAE, shared by the Box and Dict buffers (put before SB3's class in the bases; it
+    subclasses ``RolloutBuffer``, so ``DictRolloutBuffer`` follows it in the MRO).
+    """
 
     def __init__(
         self,
@@ -68,7 +60,7 @@ class _PrimitiveFieldsMixin:
             raise ValueError(f"n_primitives and latent_dim must be >= 1, got {n_primitives} and {latent_dim}")
         self.n_primitives = n_primitives
         self.latent_dim = latent_dim
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)  # type: ignore[call-arg]
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
 
     def reset(self) -> None:
         shape, k = (self.buffer_size, self.n_envs), self.n_primitives
@@ -81,7 +73,7 @@ class _PrimitiveFieldsMixin:
         self.returns_k = np.zeros((*shape, k), dtype=np.float32)
         self.env_rewards = np.zeros(shape, dtype=np.float32)
         self.info_costs = np.zeros((*shape, k), dtype=np.float32)
-        super().reset()  # type: ignore[misc]
+        super().reset()
 
     def add_primitive_fields(
         self,
@@ -138,20 +130,22 @@ class _PrimitiveFieldsMixin:
         self.advantages = self.advantages_k.sum(-1)
         self.returns = self.advantages + self.values
 
-    def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:
+    # Like SB3's DictRolloutBuffer, these return other samples than RolloutBuffer's (hence its ignore[override]).
+    def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:  # type: ignore[override]
         if not self.generator_ready:
             for name in (*_PRIMITIVE_FIELDS, "info_costs", "rewards_k"):
-                self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])  # type: ignore[attr-defined]
-        yield from super().get(batch_size)  # type: ignore[misc]
+                self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
+        # SB3's get yields self._get_samples(...), i.e. ours below
+        yield from cast(Generator[PrimitivesRolloutBufferSamples, None, None], super().get(batch_size))
 
-    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:
-        base = super()._get_samples(batch_inds, env)  # type: ignore[misc]
+    def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:  # type: ignore[override]
+        base = super()._get_samples(batch_inds, env)
         # swap_and_flatten makes (T, E) fields (T * E, 1): flatten those like SB3 flattens values and log-probs
         extras = (
             self.__dict__[name][batch_inds].reshape(-1) if name in _PER_STEP_FIELDS else self.__dict__[name][batch_inds]
             for name in _PRIMITIVE_FIELDS
         )
-        return PrimitivesRolloutBufferSamples(*base, *(self.to_torch(x) for x in extras))  # type: ignore[attr-defined]
+        return PrimitivesRolloutBufferSamples(*base, *(self.to_torch(x) for x in extras))
 
 
 class PrimitivesRolloutBuffer(_PrimitiveFieldsMixin, RolloutBuffer):
@@ -170,7 +164,9 @@ class PrimitivesRolloutBuffer(_PrimitiveFieldsMixin, RolloutBuffer):
     """
 
 
-class PrimitivesDictRolloutBuffer(_PrimitiveFieldsMixin, DictRolloutBuffer):
+# misc: the mixin's get / _get_samples override DictRolloutBuffer's with other samples, as DictRolloutBuffer's own
+# override RolloutBuffer's (SB3 marks those ignore[override])
+class PrimitivesDictRolloutBuffer(_PrimitiveFieldsMixin, DictRolloutBuffer):  # type: ignore[misc]
     """
     SB3's ``DictRolloutBuffer`` plus the per-primitive fields (same arguments as ``PrimitivesRolloutBuffer``).
     """

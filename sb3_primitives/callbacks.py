@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import HumanOutputFormat, Logger
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
 from sb3_primitives.usage import (
     EVAL_FILE,
     LOG_PREFIX,
@@ -111,7 +113,9 @@ class PrimitiveUsageCallback(BaseCallback):
     def _enabled(self) -> bool:
         if self.model is None or not is_primitives_model(self.model):
             return False
-        return all(hasattr(self.model.rollout_buffer, name) for name in ("alphas", "chosen", "info_costs"))
+        # an ensemble policy is an ActorCriticPolicy: only on-policy algorithms train it
+        buffer = cast(OnPolicyAlgorithm, self.model).rollout_buffer
+        return all(hasattr(buffer, name) for name in ("alphas", "chosen", "info_costs"))
 
     def _init_callback(self) -> None:
         if not is_primitives_model(self.model) and self.verbose >= 1 and not self._warned:
@@ -132,7 +136,9 @@ class PrimitiveUsageCallback(BaseCallback):
     def _on_rollout_end(self) -> None:
         if not self._enabled():
             return
-        buffer = self.model.rollout_buffer
+        # _enabled: an on-policy model whose buffer has the per-primitive fields
+        rollout_buffer = cast(OnPolicyAlgorithm, self.model).rollout_buffer
+        buffer = cast(PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer, rollout_buffer)
         # (n_steps, n_envs, ...) here: train() flattens the buffer later
         alphas, chosen, costs = buffer.alphas, buffer.chosen, buffer.info_costs
         task = self.task

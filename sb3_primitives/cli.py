@@ -36,11 +36,14 @@ import warnings
 import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import yaml
 
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 #: algorithm name (``--algo``) -> ``module:class``
 ALGOS: dict[str, str] = {
@@ -126,7 +129,7 @@ def _at_least(minimum: int) -> Callable[[str], int]:
 
 
 # --- algorithms, configs, overrides ---------------------------------------------------------------------------------
-def get_algo_class(algo: str) -> type:
+def get_algo_class(algo: str) -> type[OnPolicyAlgorithm]:
     """
     :param algo: One of :data:`ALGOS`
     :return: The algorithm class
@@ -454,7 +457,7 @@ def detect_algo(path: str | os.PathLike) -> str | None:
     return _algo_of(_read_model_zip(path))
 
 
-def load_model(path: str | os.PathLike, algo: str | None, env=None, device: str = "auto", train: bool = False, **changes: Any):
+def load_model(path: str | Path, algo: str | None, env=None, device: str = "auto", train: bool = False, **changes: Any):
     """
     Load a saved model, checking the zip, its algorithm and, with ``env``, its spaces (before loading the weights).
     Every problem with the file is a :class:`CLIError`.

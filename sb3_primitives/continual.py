@@ -15,7 +15,7 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -125,6 +125,8 @@ class ContinualResult:
 
     algorithm: str
     stages: list[StageResult]
+    if TYPE_CHECKING:  # set by train_continual after construction: not a dataclass field (kept out of to_dict / JSON)
+        model: BaseAlgorithm = field(init=False)
 
     @property
     def total_frames(self) -> int:
@@ -287,7 +289,7 @@ def run_continual(
         train_env.close()
         eval_env.close()
     result = ContinualResult(type(model).__name__, results)
-    result.model = model  # type: ignore[attr-defined]  # not a dataclass field: kept out of to_dict / JSON
+    result.model = model  # not a dataclass field (see ContinualResult)
     if json_path is not None:
         result.save_json(json_path)
     return result

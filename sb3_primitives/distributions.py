@@ -77,6 +77,7 @@ class PrimitiveMixtureDistribution(Distribution):
         self.selection = selection
         self.base: Distribution = make_proba_distribution(action_space)
         self.is_categorical = isinstance(self.base, CategoricalDistribution)
+        assert action_space.shape is not None  # make_proba_distribution took it: Box, Discrete, MultiDiscrete, MultiBinary
         self.action_shape: tuple[int, ...] = () if isinstance(action_space, spaces.Discrete) else tuple(action_space.shape)
         self.flat_action_shape = (
             (n_action_params(action_space),) if isinstance(action_space, spaces.Box) else self.action_shape

@@ -8,7 +8,7 @@ there is no Python loop over primitives on the forward path. The internal layout
 import copy
 import warnings
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -113,8 +113,8 @@ class StackedExtractor(nn.Module):
         super().__init__()
         instances = [make_extractor() for _ in range(n)]
         self.n = n
-        self.features_dim: int = instances[0].features_dim  # type: ignore[assignment]
-        params, buffers = stack_module_state(instances)  # type: ignore[arg-type]
+        self.features_dim = cast(int, instances[0].features_dim)  # an int attribute (Module.__getattr__: Tensor | Module)
+        params, buffers = stack_module_state(instances)
         self.stateless = len(params) == 0 and len(buffers) == 0
         self._names = list(params)
         self._buffer_names = list(buffers)
@@ -136,7 +136,9 @@ class StackedExtractor(nn.Module):
         buffers = {name: getattr(self, "stacked_buffer__" + _flat_name(name)) for name in self._buffer_names}
         return params, buffers
 
-    def _call_one(self, params: dict[str, th.Tensor], buffers: dict[str, th.Tensor], obs: th.Tensor) -> th.Tensor:
+    def _call_one(
+        self, params: dict[str, th.Tensor], buffers: dict[str, th.Tensor], obs: th.Tensor | dict[str, th.Tensor]
+    ) -> th.Tensor:
         return functional_call(self.template, (params, buffers), (obs,))
 
     def forward(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:

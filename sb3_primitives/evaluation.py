@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -114,7 +114,7 @@ class _ChosenRecorder:
     """
 
     def __init__(self, model: BaseAlgorithm) -> None:
-        self.policy = model.policy
+        self.policy = cast(InfoBottleneckEnsemblePolicy, model.policy)
         self.last_chosen: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
@@ -143,7 +143,7 @@ def evaluate_success(
     deterministic = check_bool("deterministic", deterministic)
     is_primitives = isinstance(model.policy, InfoBottleneckEnsemblePolicy)
     predictor: Any = _ChosenRecorder(model) if is_primitives else model
-    n_primitives = model.policy.n_primitives if is_primitives else 0
+    n_primitives = model.policy.n_primitives if isinstance(model.policy, InfoBottleneckEnsemblePolicy) else 0
     usage_counts = np.zeros(n_primitives, dtype=np.int64)
     successes: list[bool] = []
 
@@ -160,14 +160,18 @@ def evaluate_success(
             if info.get("is_success") is not None:
                 successes.append(bool(info["is_success"]))
 
-    rewards, lengths = evaluate_policy(
-        predictor,
-        env,
-        n_eval_episodes=n_episodes,
-        deterministic=deterministic,
-        callback=callback,
-        return_episode_rewards=True,
-        warn=False,
+    # return_episode_rewards=True: lists (SB3 annotates the union of both return forms)
+    rewards, lengths = cast(
+        tuple[list[float], list[int]],
+        evaluate_policy(
+            predictor,
+            env,
+            n_eval_episodes=n_episodes,
+            deterministic=deterministic,
+            callback=callback,
+            return_episode_rewards=True,
+            warn=False,
+        ),
     )
     n_done = len(rewards)
     if successes:

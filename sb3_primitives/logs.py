@@ -40,7 +40,7 @@ def _find(folder: str, pattern: str) -> list[str]:
 def _float(value: str | None) -> float:
     """A CSV cell as a float: NaN when empty, 1 / 0 for ``True`` / ``False``."""
     try:
-        return float(value) if value not in (None, "") else np.nan
+        return float(value) if value is not None and value != "" else np.nan
     except ValueError:  # "True" / "False" (is_success written by Monitor)
         return {"true": 1.0, "false": 0.0}.get(str(value).lower(), np.nan)
 

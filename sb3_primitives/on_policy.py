@@ -110,7 +110,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         self.policy._stock_warning_issued = True  # this algorithm never calls the stock entry points
         # primitives: replace SB3's buffer by one with the per-primitive fields (K is known once the policy exists).
         buffer_class = self.rollout_buffer_class
-        if buffer_class in (None, RolloutBuffer, DictRolloutBuffer):
+        if buffer_class is None or buffer_class in (RolloutBuffer, DictRolloutBuffer):
             is_dict = isinstance(self.observation_space, spaces.Dict)
             buffer_class = PrimitivesDictRolloutBuffer if is_dict else PrimitivesRolloutBuffer
         elif not issubclass(buffer_class, (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer)):

@@ -66,7 +66,8 @@ def primitive_colors(n_primitives: int) -> list[tuple[float, float, float]]:
     """:return: one RGB colour per primitive (matplotlib's ``tab10``, ``tab20`` beyond 10), shared by all figures."""
     check_int("n_primitives", n_primitives, minimum=1)
     cmap = plt.get_cmap("tab10" if n_primitives <= 10 else "tab20")
-    return [tuple(float(c) for c in cmap(i % cmap.N)[:3]) for i in range(n_primitives)]  # type: ignore[misc]
+    rgba = [cmap(i % cmap.N) for i in range(n_primitives)]
+    return [(float(r), float(g), float(b)) for r, g, b, _ in rgba]
 
 
 def _save(fig: plt.Figure, path: str, dpi: int) -> str:

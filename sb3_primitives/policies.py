@@ -10,7 +10,9 @@ the SB3 adapter around it: option checks, ``_build``, SB3's ``ActorCriticPolicy`
 the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 """
 
+import math
 import warnings
+from collections.abc import Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -289,8 +291,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     # SB3's attribute names for the extractors (features_extractor, pi_ / vf_features_extractor) are properties
     # returning the ensemble's stacked extractor: see _sb3_extractor_property below the class.
 
+    # override: a read-only view of the ensemble's parameter, where SB3's _build (replaced here) assigns an attribute
     @property
-    def log_std(self) -> nn.Parameter:
+    def log_std(self) -> nn.Parameter:  # type: ignore[override]
         """Gaussian action log-std per primitive ``(K, action_dim)`` (Box actions only)."""
         return self.ensemble.log_std
 
@@ -344,7 +347,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
 
     def sample_noise(self, batch_size: int) -> th.Tensor:
         """:return: encoder noise ``eps ~ N(0, I)`` of shape ``(batch_size, K, latent_dim)``."""
-        return th.randn(batch_size, self.n_primitives, self.latent_dim, device=self.device)
+        device = self.ensemble.encoder.bias.device  # (SB3's self.device walks every parameter: once per step adds up)
+        return th.randn(batch_size, self.n_primitives, self.latent_dim, device=device)
 
     def _batch_size(self, obs: PyTorchObs) -> int:
         if isinstance(obs, dict):
@@ -354,7 +358,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     @staticmethod
     def _check_finite(outputs: PrimitiveOutputs) -> None:
         """Fail fast: a NaN / inf observation or parameter must not be acted on (or trained on) silently."""
-        if not bool(th.isfinite(outputs.action_params.sum() + outputs.info_costs.sum())):
+        if not math.isfinite((outputs.action_params.sum() + outputs.info_costs.sum()).item()):
             raise ValueError(
                 "InfoBottleneckEnsemblePolicy: non-finite decoder outputs or information costs (NaN / inf). The "
                 "observation holds NaN / inf, or the parameters became non-finite (check rewards, learning rate; "
@@ -501,7 +505,7 @@ def _sb3_extractor_property(name: str) -> property:
     def get(self: "InfoBottleneckEnsemblePolicy") -> Any:
         ensemble = self._modules.get("ensemble")
         if ensemble is not None:
-            return ensemble.extractor  # type: ignore[union-attr]
+            return ensemble.extractor
         return self._modules.get(name, self.__dict__.get("_sb3_" + name))
 
     def set(self: "InfoBottleneckEnsemblePolicy", value: Any) -> None:
@@ -517,22 +521,25 @@ for _name in _SB3_EXTRACTORS:
 class InfoBottleneckEnsembleCnnPolicy(InfoBottleneckEnsemblePolicy):
     """``InfoBottleneckEnsemblePolicy`` with SB3's ``NatureCNN`` per primitive (``CnnPolicy``)."""
 
-    def __init__(self, *args, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs):
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = NatureCNN, **kwargs: Any):
+        kwargs["features_extractor_class"] = features_extractor_class
+        super().__init__(*args, **kwargs)
 
 
 class MultiInputInfoBottleneckEnsemblePolicy(InfoBottleneckEnsemblePolicy):
     """``InfoBottleneckEnsemblePolicy`` with SB3's ``CombinedExtractor`` per primitive (``MultiInputPolicy``)."""
 
-    def __init__(self, *args, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs):
-        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+    def __init__(self, *args: Any, features_extractor_class: type[BaseFeaturesExtractor] = CombinedExtractor, **kwargs: Any):
+        kwargs["features_extractor_class"] = features_extractor_class
+        super().__init__(*args, **kwargs)
 
 
 MlpPolicy = InfoBottleneckEnsemblePolicy
 CnnPolicy = InfoBottleneckEnsembleCnnPolicy
 MultiInputPolicy = MultiInputInfoBottleneckEnsemblePolicy
 
-POLICY_ALIASES: dict[str, type[InfoBottleneckEnsemblePolicy]] = {
+# Read-only: each algorithm copies it into its own ``policy_aliases`` dict (as every SB3 algorithm has its own).
+POLICY_ALIASES: Mapping[str, type[InfoBottleneckEnsemblePolicy]] = {
     "MlpPolicy": InfoBottleneckEnsemblePolicy,
     "CnnPolicy": InfoBottleneckEnsembleCnnPolicy,
     "MultiInputPolicy": MultiInputInfoBottleneckEnsemblePolicy,

@@ -91,14 +91,21 @@ def _action_space_difference(old: spaces.Space, new: spaces.Space) -> str | None
         return f"{type(old).__name__} vs {type(new).__name__}"
     if old.shape != new.shape:
         return f"shape {old.shape} vs {new.shape}"
-    if isinstance(old, spaces.Discrete) and old.n != new.n:  # type: ignore[attr-defined]
-        return f"n = {old.n} vs {new.n}"  # type: ignore[attr-defined]
-    if isinstance(old, spaces.MultiDiscrete) and not np.array_equal(old.nvec, new.nvec):  # type: ignore[attr-defined]
-        return f"nvec {old.nvec.tolist()} vs {new.nvec.tolist()}"  # type: ignore[attr-defined]
-    if isinstance(old, spaces.Box) and not (
-        np.array_equal(old.low, new.low) and np.array_equal(old.high, new.high)  # type: ignore[attr-defined]
+    # (old and new have the same type: the isinstance checks on new only narrow it for mypy)
+    if isinstance(old, spaces.Discrete) and isinstance(new, spaces.Discrete) and old.n != new.n:
+        return f"n = {old.n} vs {new.n}"
+    if (
+        isinstance(old, spaces.MultiDiscrete)
+        and isinstance(new, spaces.MultiDiscrete)
+        and not np.array_equal(old.nvec, new.nvec)
     ):
-        return f"bounds [{old.low.min()}, {old.high.max()}] vs [{new.low.min()}, {new.high.max()}]"  # type: ignore[attr-defined]
+        return f"nvec {old.nvec.tolist()} vs {new.nvec.tolist()}"
+    if (
+        isinstance(old, spaces.Box)
+        and isinstance(new, spaces.Box)
+        and not (np.array_equal(old.low, new.low) and np.array_equal(old.high, new.high))
+    ):
+        return f"bounds [{old.low.min()}, {old.high.max()}] vs [{new.low.min()}, {new.high.max()}]"
     return None
 
 
@@ -169,12 +176,13 @@ def _zero_slices(grad: th.Tensor, dim: int, index: th.Tensor) -> th.Tensor:
     return grad.index_fill(dim, index, 0.0)
 
 
-class SliceFreezingOptimizer:
+class SliceFreezingOptimizer(th.optim.Optimizer):
     """
     Mixin for a ``torch.optim.Optimizer`` class that keeps chosen slices of stacked parameters fixed (frozen primitives).
 
     Use through :func:`freeze_primitives`; the concrete classes are ``PrimitiveFreezing<Base>`` (e.g.
-    ``PrimitiveFreezingAdam``), built by :func:`freezing_optimizer_class`.
+    ``PrimitiveFreezingAdam``), built by :func:`freezing_optimizer_class` with this class before ``Base`` in the bases
+    (it subclasses ``Optimizer``, whose API it uses, so ``Base`` follows it in the MRO).
 
     :param params: The parameters, in the policy's ``parameters()`` order
     :param frozen_slices: For every parameter, ``None`` or ``[dim, [indices]]``: the slices to keep fixed
@@ -187,9 +195,9 @@ class SliceFreezingOptimizer:
         self, params: Any, *args: Any, frozen_slices: Sequence[Any] = (), frozen_primitives: Sequence[int] = (), **kwargs: Any
     ):
         params = list(params)
-        super().__init__(params, *args, **kwargs)  # type: ignore[call-arg]
+        super().__init__(params, *args, **kwargs)
         self.frozen_primitives = [int(k) for k in frozen_primitives]
-        flat = [p for group in self.param_groups for p in group["params"]]  # type: ignore[attr-defined]
+        flat = [p for group in self.param_groups for p in group["params"]]
         if len(frozen_slices) != len(flat):
             raise ValueError(f"frozen_slices must have one entry per parameter ({len(flat)}), got {len(frozen_slices)}")
         self._frozen: list[tuple[th.Tensor, int, th.Tensor]] = []
@@ -203,8 +211,8 @@ class SliceFreezingOptimizer:
             self._hook_handles.append(param.register_hook(functools.partial(_zero_slices, dim=dim, index=indices)))
         self._snapshot: list[th.Tensor] = []
         # (2) exact under momentum / weight decay: restore the frozen slices after every step
-        self.register_step_pre_hook(SliceFreezingOptimizer._take_snapshot)  # type: ignore[attr-defined]
-        self.register_step_post_hook(SliceFreezingOptimizer._restore_snapshot)  # type: ignore[attr-defined]
+        self.register_step_pre_hook(SliceFreezingOptimizer._take_snapshot)
+        self.register_step_post_hook(SliceFreezingOptimizer._restore_snapshot)
 
     @staticmethod
     def _take_snapshot(optimizer: SliceFreezingOptimizer, args: Any, kwargs: Any) -> None:
@@ -303,8 +311,8 @@ def _set_frozen(obj: BaseAlgorithm | ActorCriticPolicy, frozen: Sequence[int]) -
     else:
         optimizer_class, optimizer_kwargs = base_class, base_kwargs
     old = getattr(policy, "optimizer", None)
-    lr = old.param_groups[0]["lr"] if old is not None else policy._dummy_schedule(1.0)  # type: ignore[attr-defined]
-    optimizer = optimizer_class(policy.parameters(), lr=lr, **optimizer_kwargs)
+    lr = old.param_groups[0]["lr"] if old is not None else policy._dummy_schedule(1.0)
+    optimizer = optimizer_class(policy.parameters(), lr=lr, **optimizer_kwargs)  # type: ignore[call-arg]
     if old is not None:
         optimizer.load_state_dict(old.state_dict())  # same parameters, same base class: keep the moments
         if isinstance(old, SliceFreezingOptimizer):

@@ -149,7 +149,7 @@ def _records(records: Records, phase: str) -> list[dict[str, Any]]:
     selected = [r for r in records if r.get("phase", "train") == phase]
     if not selected:
         raise ValueError(
-            f"records: no record with phase={phase!r} (phases present: {sorted({r.get('phase') for r in records})})"
+            f"records: no record with phase={phase!r} (phases present: {sorted({r.get('phase', 'train') for r in records})})"
         )
     return selected
 
@@ -318,7 +318,10 @@ class UsageEvaluation:
         if not os.path.isfile(path):
             raise FileNotFoundError(f"path: no evaluation file at {path!r} (written by UsageEvaluation.save)")
         with np.load(path) as data:
-            return cls(**{f.name: (data[f.name] if f.name in data.files else None) for f in dataclasses.fields(cls)})
+            fields: dict[str, Any] = {
+                f.name: (data[f.name] if f.name in data.files else None) for f in dataclasses.fields(cls)
+            }
+            return cls(**fields)
 
 
 def load_evaluation(evaluation: UsageEvaluation | str) -> UsageEvaluation:
@@ -412,12 +415,15 @@ def evaluate_usage(
     current: list[list[dict[str, Any]]] = [[] for _ in range(n_envs)]
     returns = np.zeros(n_envs)
     steps: list[dict[str, Any]] = []
-    ep_returns, ep_lengths, ep_success = [], [], []
+    ep_returns: list[float] = []
+    ep_lengths: list[int] = []
+    ep_success: list[float] = []
     walls = None
     targets = np.array([(n_episodes + i) // n_envs for i in range(n_envs)])
     counts = np.zeros(n_envs, dtype=np.int64)
     obs = env.reset()
     policy.set_training_mode(False)
+    assert env.action_space.shape is not None  # the policy acts in it: Box, Discrete, MultiDiscrete, MultiBinary
     for _ in range(max_steps):
         obs_t = policy.obs_to_tensor(obs)[0]
         with th.no_grad():
@@ -450,7 +456,7 @@ def evaluate_usage(
             walls = grid_walls(env, 0)
         obs, rewards, dones, infos = env.step(step_actions)
         returns += rewards
-        for i in np.flatnonzero(dones):
+        for i in np.flatnonzero(dones).tolist():
             if counts[i] < targets[i]:
                 counts[i] += 1
                 episode_index = len(ep_returns)
@@ -472,7 +478,11 @@ def evaluate_usage(
             return None
         return np.stack([np.asarray(v) for v in values])
 
-    arrays = {name: stack(name) for name in ("observations", "actions", "action_params", "alphas", "info_costs")}
+    # every step has these (stack's None is for positions / goals)
+    arrays = {
+        name: np.stack([np.asarray(s[name]) for s in steps])
+        for name in ("observations", "actions", "action_params", "alphas", "info_costs")
+    }
     return UsageEvaluation(
         chosen=np.array([s["chosen"] for s in steps], dtype=np.int64),
         episode=np.array([s["episode"] for s in steps], dtype=np.int64),
@@ -482,7 +492,7 @@ def evaluate_usage(
         episode_returns=np.array(ep_returns),
         episode_lengths=np.array(ep_lengths, dtype=np.int64),
         successes=np.array(ep_success),
-        **arrays,  # type: ignore[arg-type]
+        **arrays,
     )
 
 

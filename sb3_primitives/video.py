@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import imageio.v3 as iio
@@ -171,11 +171,12 @@ def record_rollout(
     seed = check_optional(check_int, "seed", seed, minimum=0)
 
     policy.set_training_mode(False)
-    frames, chosen_list, alphas_list, rewards, episodes = [], [], [], [], []
+    frames: list[np.ndarray] = []
+    chosen_list, alphas_list, rewards, episodes = [], [], [], []
     obs, _ = env.reset(seed=seed)
     episode = 0
     while episode < n_episodes and len(frames) < max_steps:
-        frame = env.render()
+        frame = cast(np.ndarray, env.render())  # render_mode="rgb_array" (checked above)
         action, chosen_arr, alphas = policy.predict_primitive(obs, deterministic=deterministic)
         chosen, alpha = int(chosen_arr[0]), alphas[0]
         caption = getattr(env.unwrapped, "mission", None)  # MiniGrid's mission string

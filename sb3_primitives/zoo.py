@@ -179,8 +179,8 @@ def register() -> None:
         primitives_ppo=convert_primitives_params, primitives_a2c=convert_primitives_params
     )
     # policy_kwargs strings are eval'ed in rl_zoo3.exp_manager's globals: let them name sb3_primitives
-    rl_zoo3.exp_manager.sb3_primitives = sb3_primitives  # type: ignore[attr-defined]
-    rl_zoo3.train.ExperimentManager = PrimitivesExperimentManager  # type: ignore[misc]
+    vars(rl_zoo3.exp_manager)["sb3_primitives"] = sb3_primitives
+    vars(rl_zoo3.train)["ExperimentManager"] = PrimitivesExperimentManager  # the global rl_zoo3.train's train() uses
 
 
 def _option_value(argv: Sequence[str], *names: str) -> str | None:

@@ -49,7 +49,9 @@ class AntArenaEnv(AntEnv):
             **kwargs,
         )
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    # override: MujocoEnv.step annotates np.float64 for the reward and every info value; this one returns Python
+    # floats (what gym.Env.step's SupportsFloat allows), as before
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:  # type: ignore[override]
         obs, _, terminated, truncated, info = super().step(action)
         motion = self._motion_reward_weight * float(np.hypot(info["x_velocity"], info["y_velocity"]))
         info["reward_motion"] = motion

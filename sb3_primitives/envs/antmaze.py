@@ -37,7 +37,7 @@ gymnasium-robotics 1.4.2 facts and the choices made here:
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -45,6 +45,9 @@ from gymnasium import spaces
 from gymnasium_robotics.envs.maze.ant_maze_v5 import AntMazeEnv
 
 from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+
+if TYPE_CHECKING:
+    from gymnasium.envs.mujoco.ant_v5 import AntEnv
 
 _R, _G = "r", "g"
 CROSS_MAZE: dict[int, list[list[int | str]]] = {
@@ -105,7 +108,7 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
     :param kwargs: passed to the inner gymnasium ``AntEnv`` (e.g. ``ctrl_cost_weight``, ``healthy_z_range``)
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 20}
 
     def __init__(
         self,
@@ -155,7 +158,7 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = self.maze_env.action_space
 
     @property
-    def ant_env(self) -> gym.Env:
+    def ant_env(self) -> AntEnv:
         """The inner gymnasium ``AntEnv`` (MuJoCo model/data, ``set_state``)."""
         return self.maze_env.ant_env
 

@@ -17,7 +17,7 @@ point during the episode.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -41,7 +41,7 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
     :param render_mode: ``None`` or ``"rgb_array"`` (a ``(100, 100, 3)`` picture; SB3's ``make_vec_env`` asks for it)
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -100,7 +100,7 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         self.reached = False
         return self._obs(), {"correct_point": self.correct}
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: int | np.integer) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = int(action)
         if not 0 <= action < 5:
             raise ValueError(f"action must be in [0, 5), got {action}")

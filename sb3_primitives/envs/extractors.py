@@ -53,10 +53,12 @@ class LinearGRU(nn.Module):
         :param mask: ``(B, L)`` bool, True for real tokens
         :return: the last hidden state, ``(B, hidden_size)``
         """
-        gates_x = self.input_to_hidden(inputs)  # all steps at once
+        # All steps at once, unbound once: slicing gates_x[:, t] in the loop would make each slice's backward allocate
+        # and zero-fill a full-size gradient (measured: 55 % of the K=4 MiniGrid training time); unbind's is one stack.
+        steps = self.input_to_hidden(inputs).unbind(1)
         hidden = inputs.new_zeros(inputs.shape[0], self.hidden_size)
-        for t in range(inputs.shape[1]):
-            x_r, x_z, x_n = gates_x[:, t].chunk(3, dim=-1)
+        for t, gates_x in enumerate(steps):
+            x_r, x_z, x_n = gates_x.chunk(3, dim=-1)
             h_r, h_z, h_n = self.hidden_to_hidden(hidden).chunk(3, dim=-1)
             reset = th.sigmoid(x_r + h_r)
             update = th.sigmoid(x_z + h_z)
@@ -78,6 +80,8 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
     :param embedding_dim: word embedding size (paper: 128)
     :param gru_hidden: mission GRU hidden size (paper: 128)
     """
+
+    directions: th.Tensor  # buffer, arange(4)
 
     def __init__(
         self,

@@ -18,7 +18,8 @@ by four hallways, 104 free cells.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -74,12 +75,12 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
         ``make_vec_env`` asks for it)
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["ansi", "rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
         num_goals: int = 2,
-        goals: tuple[tuple[int, int], ...] | None = None,
+        goals: Sequence[Sequence[int]] | None = None,
         max_steps: int = 300,
         success_prob: float = 2.0 / 3.0,
         render_mode: str | None = None,
@@ -138,7 +139,7 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
         self.step_count = 0
         return self._obs(), {"goal": self.cells[self.goal_state]}
 
-    def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: int | np.integer) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = int(action)
         if not 0 <= action < 4:
             raise ValueError(f"action must be in [0, 4), got {action}")

@@ -36,17 +36,20 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, cast
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.core import ActType, ObsType
 from minigrid.core.constants import COLOR_NAMES, COLOR_TO_IDX, OBJECT_TO_IDX
 from minigrid.core.grid import Grid
-from minigrid.core.world_object import Ball, Box, Key
+from minigrid.core.mission import MissionSpace
+from minigrid.core.world_object import Ball, Box, Key, WorldObj
 from minigrid.envs.fetch import FetchEnv
 from minigrid.envs.unlock import UnlockEnv as _MiniGridUnlockEnv
 from minigrid.envs.unlockpickup import UnlockPickupEnv as _MiniGridUnlockPickupEnv
+from minigrid.minigrid_env import MiniGridEnv
 
 from sb3_primitives.checks import OptionError, check_bool, check_choice, check_int
 
@@ -82,18 +85,22 @@ TASKS = ("pickup", "unlock", "unlockpickup")
 _WORD = re.compile(r"[a-z]+")
 
 
-class _PaperRewardMixin:
-    """Reward 1 on success unless ``decay_reward`` (appendix C), and ``info["is_success"]`` at episode end."""
+class _PaperRewardMixin(MiniGridEnv):
+    """
+    Reward 1 on success unless ``decay_reward`` (appendix C), and ``info["is_success"]`` at episode end (put before
+    minigrid's env in the bases; it subclasses ``MiniGridEnv``, so that env follows it in the MRO).
+    """
 
     decay_reward: bool = False
 
     def _reward(self) -> float:
         if self.decay_reward:
-            return super()._reward()  # type: ignore[misc]
+            return super()._reward()
         return 1.0
 
-    def step(self, action: int) -> tuple[dict[str, Any], SupportsFloat, bool, bool, dict[str, Any]]:
-        obs, reward, terminated, truncated, info = super().step(action)  # type: ignore[misc]
+    # MiniGridEnv.step's annotation (gymnasium's ActType / ObsType type variables)
+    def step(self, action: ActType) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = super().step(action)
         if terminated or truncated:
             info["is_success"] = bool(terminated and float(reward) > 0)
         return obs, reward, terminated, truncated, info
@@ -143,13 +150,15 @@ class PickupEnv(_PaperRewardMixin, FetchEnv):
         super().__init__(size=size, numObjs=num_objs, max_steps=int(max_steps), agent_view_size=int(view_size), **kwargs)
         # FetchEnv.__init__ fixes obj_types to (key, ball) and builds its MissionSpace from it; widen both.
         self.obj_types = list(obj_types)
-        self.observation_space["mission"].ordered_placeholders[2] = list(obj_types)
+        mission_space = cast(MissionSpace, cast(spaces.Dict, self.observation_space)["mission"])
+        assert mission_space.ordered_placeholders is not None  # FetchEnv gives [syntax, colours, types]
+        mission_space.ordered_placeholders[2] = list(obj_types)
 
     def _gen_grid(self, width: int, height: int) -> None:
         # FetchEnv._gen_grid raises on any type other than key/ball: same generation, with the class looked up.
         self.grid = Grid(width, height)
         self.grid.wall_rect(0, 0, width, height)
-        objs = []
+        objs: list[WorldObj] = []
         while len(objs) < self.numObjs:
             obj = self._OBJ_CLASSES[self._rand_elem(self.obj_types)](self._rand_elem(COLOR_NAMES))
             self.place_obj(obj)
@@ -279,7 +288,9 @@ class ChannelsFirstImageWrapper(gym.ObservationWrapper):
         super().__init__(env)
         if not isinstance(env.observation_space, spaces.Dict) or "image" not in env.observation_space.spaces:
             raise TypeError(f"env must have a Dict observation space with an 'image' key, got {env.observation_space}")
-        h, w, c = env.observation_space["image"].shape
+        image_shape = env.observation_space["image"].shape
+        assert image_shape is not None
+        h, w, c = image_shape
         if c != 3:
             raise ValueError(f"expected a (V, V, 3) minigrid image, got shape {(h, w, c)}")
         high = np.array([max(OBJECT_TO_IDX.values()), max(COLOR_TO_IDX.values()), 3], dtype=np.float32)
