@@ -385,10 +385,11 @@ class PrimitiveEnsemble(nn.Module):
             latent = self.trunk(features)
             if latent.shape[0] == 1:  # no hidden layer, 2-D input: one (B, F) for all
                 latent = latent.expand(2 * k, -1, -1)
-            return latent[:k], latent[k:]
+            pi, vf = latent.split(k)  # split: its backward is one cat (two slices would zero-fill two full gradients)
+            return pi, vf
         pi_in = vf_in = features
         if features.dim() == 3 and features.shape[0] == 2 * k:
-            pi_in, vf_in = features[:k], features[k:]
+            pi_in, vf_in = features.split(k)
         pi, vf = self.pi_net(pi_in), self.vf_net(vf_in)
         return pi.expand(k, -1, -1), vf.expand(k, -1, -1)
 
@@ -406,8 +407,8 @@ class PrimitiveEnsemble(nn.Module):
         d = self.latent_dim
         latent_pi, latent_vf = self._trunks(self.extractor(obs))
         encoded = self.encoder(latent_pi)  # (K, B, 2d)
-        mean = encoded[..., :d]
-        log_std = encoded[..., d:].clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
+        mean, raw_log_std = encoded.split(d, dim=-1)
+        log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
         std = th.exp(log_std)
         z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample
         info_costs = gaussian_kl(mean, log_std, std).T  # (B, K), paper eq. 1
