@@ -26,7 +26,6 @@ class PrimitivesRolloutBufferSamples(NamedTuple):
     advantages: th.Tensor
     returns: th.Tensor
     noise: th.Tensor  # (B, K, d)
-    old_alphas: th.Tensor  # (B, K)
     chosen: th.Tensor  # (B,) long
     old_values_k: th.Tensor  # (B, K)
     advantages_k: th.Tensor  # (B, K)
@@ -34,7 +33,8 @@ class PrimitivesRolloutBufferSamples(NamedTuple):
     env_rewards: th.Tensor  # (B,)
 
 
-_PRIMITIVE_FIELDS = ("noise", "alphas", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards")
+_SAMPLE_FIELDS = ("noise", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards")  # what the update reads
+_PRIMITIVE_FIELDS = (*_SAMPLE_FIELDS, "alphas")
 _PER_STEP_FIELDS = ("chosen", "env_rewards")
 
 
@@ -143,7 +143,7 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
         # swap_and_flatten makes (T, E) fields (T * E, 1): flatten those like SB3 flattens values and log-probs
         extras = (
             self.__dict__[name][batch_inds].reshape(-1) if name in _PER_STEP_FIELDS else self.__dict__[name][batch_inds]
-            for name in _PRIMITIVE_FIELDS
+            for name in _SAMPLE_FIELDS
         )
         return PrimitivesRolloutBufferSamples(*base, *(self.to_torch(x) for x in extras))
 
