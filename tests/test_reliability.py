@@ -88,13 +88,14 @@ class NormDropoutExtractor(BaseFeaturesExtractor):
 
 def test_dropout_and_batchnorm_follow_training_mode():
     kwargs = dict(features_extractor_class=NormDropoutExtractor, n_primitives=2)
-    model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=16, n_epochs=1, seed=0, policy_kwargs=kwargs)
+    model = PPO("MlpPolicy", "Pendulum-v1", n_steps=32, batch_size=16, n_epochs=1, seed=0, policy_kwargs=kwargs)
     extractor = model.policy.features_extractor
     running_mean = extractor.stacked_buffer__net__1__running_mean.clone()
     model.learn(64)  # rollouts with one env in eval mode (BatchNorm needs > 1 value per channel when training)
     assert not th.equal(running_mean, extractor.stacked_buffer__net__1__running_mean)  # updated in train()
-    obs = np.zeros(4, dtype=np.float32)
-    assert len({int(model.predict(obs, deterministic=True)[0]) for _ in range(20)}) == 1
+    obs = np.array([0.3, -0.2, 0.5], dtype=np.float32)
+    actions = {tuple(model.predict(obs, deterministic=True)[0].tolist()) for _ in range(20)}
+    assert len(actions) == 1  # Dropout off in evaluation mode: one deterministic action
     model.policy.set_training_mode(True)
     assert extractor.template.training
     model.policy.set_training_mode(False)
