@@ -40,7 +40,10 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import yaml
 
+from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
+from sb3_primitives.evaluation import evaluate_success
+from sb3_primitives.plots import register_cli as register_plot_cli
 
 if TYPE_CHECKING:
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -599,16 +602,9 @@ def _logger_formats() -> list[str]:
     return formats
 
 
-def _usage_callback(log_dir: Path) -> Any | None:
-    """:return: ``sb3_primitives.callbacks.PrimitiveUsageCallback(log_dir=...)`` if that module exists, else None."""
-    try:
-        module = importlib.import_module("sb3_primitives.callbacks")
-    except ModuleNotFoundError as error:
-        if error.name == "sb3_primitives.callbacks":
-            return None
-        raise
-    callback_class = getattr(module, "PrimitiveUsageCallback", None)
-    return None if callback_class is None else callback_class(log_dir=str(log_dir))
+def _usage_callback(log_dir: Path) -> PrimitiveUsageCallback:
+    """:return: ``PrimitiveUsageCallback(log_dir=...)``: per-rollout usage into the logger and ``primitive_usage.jsonl``."""
+    return PrimitiveUsageCallback(log_dir=str(log_dir))
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -712,8 +708,6 @@ def run_train(args: argparse.Namespace) -> int:
 # --- eval ------------------------------------------------------------------------------------------------------
 def run_eval(args: argparse.Namespace) -> int:
     """``sb3-primitives eval``: the paper's success rate (N episodes over parallel envs), with a Wilson interval."""
-    from sb3_primitives.evaluation import evaluate_success
-
     _import_gym_packages(args.gym_packages)
     check_env_id(args.env)
     if args.num_threads > 0:
@@ -810,15 +804,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     evaluate.set_defaults(func=run_eval)
 
-    try:  # `plot` lives in sb3_primitives.plots (optional)
-        plots = importlib.import_module("sb3_primitives.plots")
-    except ModuleNotFoundError as error:
-        if error.name != "sb3_primitives.plots":
-            raise
-    else:
-        register: Callable[[Any], None] | None = getattr(plots, "register_cli", None)
-        if register is not None:
-            register(subparsers)
+    register_plot_cli(subparsers)  # `plot` (sb3_primitives.plots)
     return parser
 
 

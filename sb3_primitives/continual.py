@@ -25,6 +25,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_int_list, check_optional
+from sb3_primitives.evaluation import evaluate_success
 
 EvaluateFn = Callable[..., Any]  # (model, env, n_episodes=..., deterministic=...) -> SuccessResult
 
@@ -251,8 +252,6 @@ def run_continual(
     if between_stages is not None and not callable(between_stages):
         raise OptionError(f"between_stages must be None or a callable, got {between_stages!r}")
     if evaluate is None:
-        from sb3_primitives.evaluation import evaluate_success
-
         evaluate = evaluate_success
 
     results = []
