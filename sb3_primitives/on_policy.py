@@ -108,6 +108,8 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 f"'MultiInputPolicy'), got {type(self.policy).__name__}; train flat policies with stable_baselines3"
             )
         self.policy._stock_warning_issued = True  # this algorithm never calls the stock entry points
+        # Saved with the model: a later change of the default cannot change the shapes of a saved model.
+        self.policy_kwargs = {**self.policy_kwargs, "latent_dim": self.policy.latent_dim}
         # primitives: replace SB3's buffer by one with the per-primitive fields (K is known once the policy exists).
         buffer_class = self.rollout_buffer_class
         if buffer_class is None or buffer_class in (RolloutBuffer, DictRolloutBuffer):
@@ -140,7 +142,13 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         if not isinstance(load_path_or_dict, dict):
             _, load_path_or_dict, _ = load_from_zip_file(load_path_or_dict, device=device, load_data=False)
         params = dict(load_path_or_dict)
-        if "policy" in params and is_v0_1_0_state_dict(params["policy"]) and "policy.optimizer" in params:
+        old_state = params.get("policy")
+        if old_state is not None and is_v0_1_0_state_dict(old_state) and "encoder_mean.weight" in old_state:
+            latent_dim = int(old_state["encoder_mean.weight"].shape[-1])  # 0.1.0 did not save its default latent_dim (16)
+            if latent_dim != self.policy.latent_dim:
+                self.policy_kwargs = {**self.policy_kwargs, "latent_dim": latent_dim}
+                self._setup_model()
+        if old_state is not None and is_v0_1_0_state_dict(old_state) and "policy.optimizer" in params:
             warnings.warn(
                 "the optimizer state saved by sb3-primitives 0.1.0 does not fit the new parameter layout: the "
                 "optimizer starts afresh (new moment estimates)",

@@ -144,16 +144,19 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param optimizer_class: Optimizer class
     :param optimizer_kwargs: Optimizer keyword arguments
     :param n_primitives: Number of primitives K
-    :param latent_dim: Size of each primitive's encoder output z_k
+    :param latent_dim: Size of each primitive's encoder output z_k (the paper's MiniGrid value net reads 320 = 64 + 256
+        inputs, appendix C, i.e. z of size 64)
     :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (docs/DESIGN.md §1)
     :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``
     :param gating: ``"information"`` (the paper) or ``"learned"`` (an explicit gate network over the same primitives:
         the paper's "explicit high-level policy" baseline)
     :param share_primitive_trunk: Share one features extractor across all primitives
     :param decoder_net_arch: Hidden layers of each primitive's decoder ``z_k -> action`` (default: linear decoder)
-    :param encoder_log_std_init: Initial bias of the encoder's log-std
+    :param encoder_log_std_init: Initial bias of the encoder's log-std (sigma_0 = 1 by default; -3 lets the state's
+        signal in ``z`` dominate its noise from the start: README "Learning efficiency")
     :param encoder_init_gain: Orthogonal gain of the encoder mean layer (with ``ortho_init``); the default 0.01 starts
-        every ``L_k`` near 0, so alpha starts uniform
+        every ``L_k`` near 0, so alpha starts uniform, but the product of two near-zero layers (encoder mean, action
+        head) under unit noise learns slowly at small budgets; sqrt(2), as SB3's hidden layers, does not
     """
 
     def __init__(

@@ -26,8 +26,9 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
     :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
     :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
-    :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (one scale for every primitive's
-        advantage: the total's std) or ``"per_primitive"`` (each its own std; losses.normalize_advantages)
+    :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (default: one scale, the total's std: a
+        rarely active primitive keeps a small advantage) or ``"per_primitive"`` (each primitive's advantage by its own
+        std, so its surrogate has SB3's scale); losses.normalize_advantages
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """

@@ -18,7 +18,12 @@ DATA = pathlib.Path(__file__).parent / "data"
 
 
 @pytest.mark.parametrize(
-    "algo, name, key", [(PPO, "ppo_cartpole_v0_1_0", "cartpole"), (A2C, "a2c_pendulum_v0_1_0", "pendulum")]
+    "algo, name, key",
+    [
+        (PPO, "ppo_cartpole_v0_1_0", "cartpole"),
+        (A2C, "a2c_pendulum_v0_1_0", "pendulum"),
+        (PPO, "ppo_cartpole_defaults_v0_1_0", "cartpole_defaults"),  # 0.1.0's default latent_dim (16), not saved
+    ],
 )
 def test_load_v0_1_0_model(algo, name, key, tmp_path):
     """Two layouts: default (trunks fused on load) and pi / vf of different sizes with a learned gate, unshared extractors."""

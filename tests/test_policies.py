@@ -234,6 +234,24 @@ def test_encoder_init_gain():
     assert large[0].mean() > 10 * small[0].mean()
 
 
+def test_encoder_signal_dominates_noise_at_init():
+    """encoder_init_gain=sqrt(2), encoder_log_std_init=-3: the state's signal in z is larger than its noise; the
+    defaults (gain 0.01, sigma_0 = 1) start at the saddle of a near-zero mean under unit noise (ratio ~1e-2)."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(256)]))
+
+    def signal_to_noise(**kwargs) -> float:
+        th.manual_seed(0)
+        with th.no_grad():
+            outputs = make_policy(env, n_primitives=4, **kwargs).primitive_forward(obs, None)
+        signal = outputs.mean.std(0).mean()  # how much mu varies with the state
+        noise = outputs.log_std.exp().mean()
+        return float(signal / noise)
+
+    assert signal_to_noise(encoder_init_gain=2**0.5, encoder_log_std_init=-3.0) > 3.0
+    assert signal_to_noise() < 0.05
+
+
 def test_information_gating_is_softmax_of_costs():
     env = gym.make("CartPole-v1")
     policy = make_policy(env, n_primitives=3, temperature=0.5)
