@@ -5,7 +5,7 @@ so K primitives do K times the stock network's work; the question is how much of
 ensemble adds. Prints frames per second (rollout + update) and the ratios; targets: K=4 >= 0.8x stock PPO and
 K=16 >= 0.5x K=1.
 
-    python benchmarks/throughput.py                 # CartPole-v1 and Primitives-Pickup-v0
+    python benchmarks/throughput.py                 # CartPole-v1, Pickup (default and the paper's MiniGrid extractor)
     python benchmarks/throughput.py --envs CartPole-v1 --ks 1 4 --timesteps 8192
 """
 
@@ -18,13 +18,26 @@ from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_primitives
 from sb3_primitives import PPO
+from sb3_primitives.envs import MiniGridFeaturesExtractor
 
-POLICIES = {"CartPole-v1": "MlpPolicy", "Primitives-Pickup-v0": "MultiInputPolicy"}
+# case -> (env id, policy, policy_kwargs shared by stock and primitives)
+CASES = {
+    "CartPole-v1": ("CartPole-v1", "MlpPolicy", {}),
+    "Primitives-Pickup-v0": ("Primitives-Pickup-v0", "MultiInputPolicy", {}),
+    # the paper's MiniGrid encoder (CNN + mission GRU), where the ensemble was slowest (docs: closing notes)
+    "Primitives-Pickup-v0+MiniGridFeaturesExtractor": (
+        "Primitives-Pickup-v0",
+        "MultiInputPolicy",
+        {"features_extractor_class": MiniGridFeaturesExtractor},
+    ),
+}
 
 
-def fps(algo, env_id: str, timesteps: int, n_envs: int, seed: int, **kwargs) -> float:
+def fps(algo, case: str, timesteps: int, n_envs: int, seed: int, policy_kwargs: dict | None = None) -> float:
+    env_id, policy, shared_kwargs = CASES[case]
     env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
-    model = algo(POLICIES.get(env_id, "MlpPolicy"), env, n_steps=256, batch_size=256, n_epochs=4, seed=seed, **kwargs)
+    kwargs = dict(policy_kwargs={**shared_kwargs, **(policy_kwargs or {})})
+    model = algo(policy, env, n_steps=256, batch_size=256, n_epochs=4, seed=seed, **kwargs)
     model.learn(n_envs * 256)  # warm-up iteration (allocations, first dispatches)
     start = time.perf_counter()
     model.learn(timesteps, reset_num_timesteps=False)
@@ -33,7 +46,7 @@ def fps(algo, env_id: str, timesteps: int, n_envs: int, seed: int, **kwargs) -> 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", nargs="+", default=list(POLICIES))
+    parser.add_argument("--envs", nargs="+", default=list(CASES), choices=list(CASES), metavar="CASE")
     parser.add_argument("--ks", nargs="+", type=int, default=[1, 2, 4, 8, 16])
     parser.add_argument("--timesteps", type=int, default=16_384)
     parser.add_argument("--n-envs", type=int, default=8)

@@ -400,26 +400,15 @@ def _new_policy(
     return type(policy)(**data).to(policy.device)
 
 
-def _observation_space_of(env: Any) -> spaces.Space:
+def _spaces_of(env: Any) -> tuple[spaces.Space, spaces.Space | None]:
+    """:return: the observation and action spaces of an env / VecEnv / env id (no action space for a ``Space``)."""
     if isinstance(env, spaces.Space):
-        return env
+        return env, None
     if isinstance(env, str):
         with gym.make(env) as made:
-            return made.observation_space
+            return made.observation_space, made.action_space
     if isinstance(env, (gym.Env, VecEnv)):
-        return env.observation_space
-    raise TypeError(f"env must be a gymnasium Env, a VecEnv, an env id or an observation Space, got {type(env).__name__}")
-
-
-def _action_space_of(env: Any) -> spaces.Space | None:
-    """:return: the action space of an env / VecEnv / env id, or None for an observation ``Space``."""
-    if isinstance(env, spaces.Space):
-        return None
-    if isinstance(env, str):
-        with gym.make(env) as made:
-            return made.action_space
-    if isinstance(env, (gym.Env, VecEnv)):
-        return env.action_space
+        return env.observation_space, env.action_space
     raise TypeError(f"env must be a gymnasium Env, a VecEnv, an env id or an observation Space, got {type(env).__name__}")
 
 
@@ -483,11 +472,10 @@ def _rebuild(
     policies = [_policy_of(item, f"models[{i}]") for i, item in enumerate(items)]
     _check_action_spaces(policies)
     old_space = policies[0].observation_space
-    new_space = _observation_space_of(env) if env is not None else old_space
+    new_space, new_actions = _spaces_of(env) if env is not None else (old_space, None)
     _check_observation_growth(old_space, new_space)
     updates: dict[str, Any] = {} if sources is None else {"n_primitives": len(sources)}
     old_actions = policies[0].action_space
-    new_actions = _action_space_of(env) if env is not None else None
     difference = None if new_actions is None else _action_space_difference(old_actions, new_actions)
     if difference is not None and not reset_decoder:
         raise ValueError(
