@@ -6,8 +6,8 @@ return at the end (``ep_rew_mean``), the mean return of 10 stochastic evaluation
     python benchmarks/a2c_high_lr.py k1 30000
     python benchmarks/a2c_high_lr.py k1 30000 '{"encoder_init_gain": 1.0, "encoder_log_std_init": -2.0}'
 
-Result of the first two (benchmarks/results/a2c_cartpole_lr0.01.jsonl): both collapse to ~9.3 (the pole falls in
-~9 steps, one action) in 7 of 8 seeds.
+Results (benchmarks/results/a2c_cartpole_lr0.01.jsonl): both collapse to ~9.3 (the pole falls in ~9 steps, one
+action): at 30k steps stock 7 / 8 seeds, one primitive 7 / 8; at 10k stock 6 / 8, one primitive 7 / 8.
 """
 
 import json
