@@ -51,25 +51,12 @@ def expected_stats(alphas, chosen, costs):
     return usage, alphas.mean((0, 1)), costs.mean((0, 1)), entropy
 
 
-def make_model(seed=0):
-    env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=seed, env_kwargs=dict(max_steps=40))
-    return sb3_primitives.PPO(
-        "MlpPolicy",
-        env,
-        n_steps=N_STEPS,
-        batch_size=64,
-        n_epochs=2,
-        learning_rate=3e-3,
-        policy_kwargs=dict(n_primitives=K, latent_dim=4, net_arch=[16]),
-        seed=seed,
-    )
-
 
 @pytest.fixture(scope="module")
-def trained(tmp_path_factory):
+def trained(tmp_path_factory, make_usage_model):
     th.set_num_threads(1)
     log_dir = str(tmp_path_factory.mktemp("usage"))
-    model = make_model()
+    model = make_usage_model()
     model.set_logger(configure(log_dir, ["csv"]))
     usage = PrimitiveUsageCallback(log_dir=log_dir, task="v1")
     capture = CaptureBuffer()
@@ -147,8 +134,8 @@ def test_flat_model_is_a_no_op(tmp_path):
     assert not os.path.exists(os.path.join(tmp_path, USAGE_FILE))
 
 
-def test_no_log_dir_uses_logger_folder_or_nothing(tmp_path):
-    model = make_model(seed=1)
+def test_no_log_dir_uses_logger_folder_or_nothing(tmp_path, make_usage_model):
+    model = make_usage_model(seed=1)
     usage = PrimitiveUsageCallback()
     model.learn(N_ENVS * N_STEPS, callback=usage)  # logger without a folder: records kept in memory only
     assert len(usage.records) == 1 and usage.usage_path is None

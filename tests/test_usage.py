@@ -7,7 +7,6 @@ import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-import sb3_primitives
 from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
 from sb3_primitives.usage import (
     EVAL_FILE,
@@ -28,21 +27,10 @@ N_ENVS, N_STEPS = 2, 32
 
 
 @pytest.fixture(scope="module")
-def model():
-    """A briefly trained model (3 rollouts), as test_callbacks.py's."""
+def model(make_usage_model):
+    """A briefly trained model (3 rollouts), the one test_callbacks.py builds."""
     th.set_num_threads(1)
-    env = make_vec_env(ENV_ID, n_envs=N_ENVS, seed=0, env_kwargs=dict(max_steps=40))
-    model = sb3_primitives.PPO(
-        "MlpPolicy",
-        env,
-        n_steps=N_STEPS,
-        batch_size=64,
-        n_epochs=2,
-        learning_rate=3e-3,
-        policy_kwargs=dict(n_primitives=K, latent_dim=4, net_arch=[16]),
-        seed=0,
-    )
-    return model.learn(3 * N_ENVS * N_STEPS)
+    return make_usage_model().learn(3 * N_ENVS * N_STEPS)
 
 
 def test_usage_statistics():
