@@ -8,7 +8,7 @@ them (explained variance, callbacks) keeps working.
 """
 
 from collections.abc import Generator
-from typing import NamedTuple, cast
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -55,12 +55,23 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
         n_envs: int = 1,
         n_primitives: int = 1,
         latent_dim: int = 1,
+        **kwargs: Any,
     ):
         if n_primitives < 1 or latent_dim < 1:
             raise ValueError(f"n_primitives and latent_dim must be >= 1, got {n_primitives} and {latent_dim}")
         self.n_primitives = n_primitives
         self.latent_dim = latent_dim
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
+        # kwargs: what a buffer further down the MRO needs (sb3-contrib's recurrent buffers: hidden_state_shape)
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            gae_lambda=gae_lambda,
+            gamma=gamma,
+            n_envs=n_envs,
+            **kwargs,
+        )
 
     def reset(self) -> None:
         shape, k = (self.buffer_size, self.n_envs), self.n_primitives
@@ -139,7 +150,10 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
         yield from cast(Generator[PrimitivesRolloutBufferSamples, None, None], super().get(batch_size))
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> PrimitivesRolloutBufferSamples:  # type: ignore[override]
-        base = super()._get_samples(batch_inds, env)
+        return self._with_primitive_fields(super()._get_samples(batch_inds, env), batch_inds)
+
+    def _with_primitive_fields(self, base: tuple, batch_inds: np.ndarray) -> PrimitivesRolloutBufferSamples:
+        """:return: SB3's samples ``base`` of ``batch_inds`` followed by the per-primitive fields."""
         # swap_and_flatten makes (T, E) fields (T * E, 1): flatten those like SB3 flattens values and log-probs
         extras = (
             self.__dict__[name][batch_inds].reshape(-1) if name in _PER_STEP_FIELDS else self.__dict__[name][batch_inds]

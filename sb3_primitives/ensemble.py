@@ -194,6 +194,7 @@ class StackedExtractor(nn.Module):
 
 ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX = -10.0, 2.0
 GATING_MODES = ("information", "learned")
+VALUE_INPUTS = ("features", "features_and_latent")
 PRIMITIVE_ROLES = ("primitive", "decoder", "value", "gate")
 
 
@@ -224,6 +225,21 @@ class PrimitiveOutputs(NamedTuple):
     log_alpha: th.Tensor  # (B, K) log softmax(gate_logits)
     action_params: th.Tensor  # (B, K, P) decoder outputs
     values: th.Tensor | None  # (B, K) V_k
+    states: "RecurrentState | None" = None  # the recurrent cells' states after this batch (recurrent ensembles only)
+
+
+RecurrentState = tuple[th.Tensor, th.Tensor]  # (h, c) of the stacked cells, each (n_cells, n_envs, H); c unused by a GRU
+
+
+class SequenceInputs(NamedTuple):
+    """
+    How a flat minibatch of B steps sits in padded sequences (sb3-contrib's sequence minibatching): row ``i`` of the
+    minibatch is entry ``mask.nonzero()[i]`` of the ``(n_seq * max_len)`` padded layout, sequence-major.
+    """
+
+    states: RecurrentState  # each (n_cells, n_seq, H): the cells' states before each sequence's first step
+    episode_starts: th.Tensor  # (n_seq * max_len,) float, padded
+    mask: th.Tensor  # (n_seq * max_len,) bool, False on padding
 
 
 def gaussian_kl(mean: th.Tensor, log_std: th.Tensor, std: th.Tensor | None = None) -> th.Tensor:
@@ -267,6 +283,9 @@ class PrimitiveEnsemble(nn.Module):
     :param log_std_init: Initial Gaussian action log-std
     :param encoder_log_std_init: Initial bias of the encoder log-std
     :param encoder_init_gain: Orthogonal gain of the encoder mean
+    :param value_input: What each value trunk reads: ``"features"`` (the primitive's features, as SB3's critic) or
+        ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C; ``mu_k`` rather
+        than the sample ``z_k`` so that ``V_k(s)`` does not depend on the encoder noise). The latter unfuses the trunks
     """
 
     def __init__(
@@ -288,6 +307,7 @@ class PrimitiveEnsemble(nn.Module):
         log_std_init: float = 0.0,
         encoder_log_std_init: float = 0.0,
         encoder_init_gain: float = 0.01,
+        value_input: str = "features",
     ) -> None:
         super().__init__()
         k, d = n_primitives, latent_dim
@@ -295,6 +315,7 @@ class PrimitiveEnsemble(nn.Module):
         self.share_features_extractor = share_features_extractor
         self.share_primitive_trunk = share_primitive_trunk
         self.gating, self.temperature = gating, float(temperature)
+        self.value_input = value_input
         self._axes: dict[str, PrimitiveAxis | None] = {}
         # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a
         # shared trunk (then it belongs to no primitive).
@@ -306,13 +327,17 @@ class PrimitiveEnsemble(nn.Module):
             None if share_primitive_trunk else PrimitiveAxis(0, self.n_copies),
         )
         self.features_dim: int = self.extractor.features_dim
-        self.fused_trunks = pi_arch == vf_arch
+        # What the trunks read: the extractor's features, or what a memory made of them (RecurrentPrimitiveEnsemble)
+        trunk_in = self._build_memory(self.features_dim, None if share_primitive_trunk else PrimitiveAxis(0, self.n_copies))
+        value_extra = d if value_input == "features_and_latent" else 0
+        self.fused_trunks = pi_arch == vf_arch and value_extra == 0
         if self.fused_trunks:
-            self.trunk = self._add("trunk", BatchedMLP(2 * k, self.features_dim, pi_arch, activation_fn), PrimitiveAxis(0, 2))
+            self.trunk = self._add("trunk", BatchedMLP(2 * k, trunk_in, pi_arch, activation_fn), PrimitiveAxis(0, 2))
             pi_out = vf_out = self.trunk.out_features
         else:
-            self.pi_net = self._add("pi_net", BatchedMLP(k, self.features_dim, pi_arch, activation_fn), PrimitiveAxis(0))
-            self.vf_net = self._add("vf_net", BatchedMLP(k, self.features_dim, vf_arch, activation_fn), PrimitiveAxis(0))
+            self.pi_net = self._add("pi_net", BatchedMLP(k, trunk_in, pi_arch, activation_fn), PrimitiveAxis(0))
+            vf_net = BatchedMLP(k, trunk_in + value_extra, vf_arch, activation_fn)
+            self.vf_net = self._add("vf_net", vf_net, PrimitiveAxis(0))
             pi_out, vf_out = self.pi_net.out_features, self.vf_net.out_features
         self.encoder = self._add("encoder", BatchedLinear(k, pi_out, 2 * d), PrimitiveAxis(0))  # [mean, log-std]
         decoder = PrimitiveAxis(0, role="decoder")
@@ -329,6 +354,22 @@ class PrimitiveEnsemble(nn.Module):
             self._axes["gate_head.weight"] = PrimitiveAxis(2, role="gate")
             self._axes["gate_head.bias"] = PrimitiveAxis(1, role="gate")
         self.reset_parameters(ortho_init, encoder_log_std_init, encoder_init_gain)
+
+    def _build_memory(self, features_dim: int, axis: PrimitiveAxis | None) -> int:
+        """
+        Hook for a memory between the extractor and the trunks (the feed-forward ensemble has none).
+
+        :param features_dim: Size of the extractor's features
+        :param axis: The extractor's primitive axis (a memory per extractor instance has the same)
+        :return: The size of what the trunks read
+        """
+        return features_dim
+
+    def _memory(
+        self, features: th.Tensor, states: RecurrentState | None, episode_starts: th.Tensor | None, mask: th.Tensor | None
+    ) -> tuple[th.Tensor, RecurrentState | None]:
+        """:return: what the trunks read and the memory's new state (feed-forward: the features, None)."""
+        return features, None
 
     def _add(self, name: str, module: nn.Module, axis: PrimitiveAxis | None) -> Any:
         self._axes[name] = axis
@@ -372,29 +413,51 @@ class PrimitiveEnsemble(nn.Module):
         return axes
 
     # --- forward --------------------------------------------------------------------------------------------------
-    def _trunks(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """:return: the policy and value trunks' outputs, each ``(K, B, H)``."""
-        k = self.n_primitives
-        if features.dim() == 3 and self.n_copies == 2 and features.shape[0] == 2:  # one shared trunk, pi and vf copies
-            features = features.repeat_interleave(k, dim=0)  # (2K, B, F)
-        elif features.dim() == 3 and features.shape[0] == 1:
-            features = features[0]  # one shared trunk: (B, F) broadcast to every primitive
-        if self.fused_trunks:
-            if features.dim() == 3 and features.shape[0] == k:  # one extractor per primitive, shared by pi and vf
-                features = features.repeat(2, 1, 1)
-            latent = self.trunk(features)
-            if latent.shape[0] == 1:  # no hidden layer, 2-D input: one (B, F) for all
-                latent = latent.expand(2 * k, -1, -1)
-            pi, vf = latent.split(k)  # split: its backward is one cat (two slices would zero-fill two full gradients)
+    def _trunk_inputs(self, features: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """
+        :param features: ``(B, F)`` (one evaluation for all), ``(n_trunks * n_copies, B, F)``
+        :return: what the policy and the value trunks read: each ``(K, B, F)``, or ``(B, F)`` shared by all primitives
+        """
+        if features.dim() == 2:
+            return features, features
+        if self.share_primitive_trunk:  # (1 or 2, B, F): one trunk for all primitives
+            return features[0], features[-1]
+        if self.n_copies == 2:  # (2K, B, F): rows [0, K) policy, [K, 2K) value
+            pi, vf = features.split(self.n_primitives)
             return pi, vf
-        pi_in = vf_in = features
-        if features.dim() == 3 and features.shape[0] == 2 * k:
-            pi_in, vf_in = features.split(k)
-        pi, vf = self.pi_net(pi_in), self.vf_net(vf_in)
-        return pi.expand(k, -1, -1), vf.expand(k, -1, -1)
+        return features, features
+
+    def _expand(self, x: th.Tensor) -> th.Tensor:
+        """``(B, F)`` or ``(1, B, F)`` -> ``(K, B, F)`` (a view)."""
+        return x.expand(self.n_primitives, *x.shape[-2:]) if x.dim() == 2 or x.shape[0] == 1 else x
+
+    def _fused_trunks(self, pi_in: th.Tensor, vf_in: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """:return: the policy and value trunks' outputs from the one ``2K``-stacked MLP, each ``(K, B, H)``."""
+        k = self.n_primitives
+        if pi_in is vf_in and pi_in.dim() == 2:
+            latent = self.trunk(pi_in)  # one (B, F) for all 2K rows
+        else:
+            latent = self.trunk(th.cat([self._expand(pi_in), self._expand(vf_in)]))
+        if latent.shape[0] == 1:  # no hidden layer, 2-D input: one (B, F) for all
+            latent = latent.expand(2 * k, -1, -1)
+        pi, vf = latent.split(k)  # split: its backward is one cat (two slices would zero-fill two full gradients)
+        return pi, vf
+
+    def _value_trunk(self, vf_in: th.Tensor, mean: th.Tensor | None) -> th.Tensor:
+        """:return: the value trunks' outputs ``(K, B, H)`` (unfused trunks; ``mean`` ``(K, B, d)`` for the latent input)."""
+        if self.value_input == "features_and_latent":
+            assert mean is not None
+            vf_in = th.cat([self._expand(vf_in), mean], dim=-1)
+        return self._expand(self.vf_net(vf_in))
 
     def forward(
-        self, obs: th.Tensor | dict[str, th.Tensor], noise: th.Tensor | None = None, with_values: bool = True
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        noise: th.Tensor | None = None,
+        with_values: bool = True,
+        states: RecurrentState | None = None,
+        episode_starts: th.Tensor | None = None,
+        mask: th.Tensor | None = None,
     ) -> PrimitiveOutputs:
         """
         Run all K primitives on a preprocessed batch.
@@ -402,10 +465,20 @@ class PrimitiveEnsemble(nn.Module):
         :param obs: Preprocessed observation (tensor or dict of tensors), batch first
         :param noise: Encoder noise ``eps`` ``(B, K, d)``; None for the noise-free encoder ``z = mu``
         :param with_values: Also compute the value heads
+        :param states: Recurrent ensembles: the cells' states before this batch (one step per env, or the padded
+            sequences' initial states with ``mask``)
+        :param episode_starts: Recurrent ensembles: ``(B,)`` for one step per env, else padded (``SequenceInputs``)
+        :param mask: Recurrent ensembles: the padded layout of a minibatch of sequences (``SequenceInputs``), or None
+            for one step per env
         :return: The primitives' outputs
         """
         d = self.latent_dim
-        latent_pi, latent_vf = self._trunks(self.extractor(obs))
+        features, new_states = self._memory(self.extractor(obs), states, episode_starts, mask)
+        pi_in, vf_in = self._trunk_inputs(features)
+        if self.fused_trunks:
+            latent_pi, latent_vf = self._fused_trunks(pi_in, vf_in)
+        else:
+            latent_pi = self._expand(self.pi_net(pi_in))
         encoded = self.encoder(latent_pi)  # (K, B, 2d)
         mean, raw_log_std = encoded.split(d, dim=-1)
         log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
@@ -419,7 +492,11 @@ class PrimitiveEnsemble(nn.Module):
             gate_logits = self.gate_head(self.gate_net(gate_features if gate_features.dim() == 2 else gate_features[0]))[0]
             gate_logits = gate_logits / self.temperature
         action_params = self.action_net(self.decoder_net(z)).transpose(0, 1)  # (B, K, P)
-        values = self.value_net(latent_vf)[..., 0].T if with_values else None  # (B, K)
+        values = None
+        if with_values:
+            if not self.fused_trunks:
+                latent_vf = self._value_trunk(vf_in, mean)
+            values = self.value_net(latent_vf)[..., 0].T  # (B, K)
         return PrimitiveOutputs(
             mean.transpose(0, 1),
             log_std.transpose(0, 1),
@@ -429,18 +506,21 @@ class PrimitiveEnsemble(nn.Module):
             th.log_softmax(gate_logits, dim=-1),
             action_params,
             values,
+            new_states,
         )
 
-    def values(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
-        """:return: ``V_k(s)`` of every primitive, ``(B, K)`` (only the value path runs)."""
-        features = self.extractor(obs)
-        if self.fused_trunks:
-            return self.value_net(self._trunks(features)[1])[..., 0].T
-        k = self.n_primitives
-        if features.dim() == 3 and features.shape[0] == 2 * k:
-            features = features[k:]
-        elif features.dim() == 3 and self.n_copies == 2:  # shared trunk: (2, B, F)
-            features = features[1]
-        elif features.dim() == 3 and features.shape[0] == 1:
-            features = features[0]
-        return self.value_net(self.vf_net(features).expand(k, -1, -1))[..., 0].T
+    def values(
+        self,
+        obs: th.Tensor | dict[str, th.Tensor],
+        states: RecurrentState | None = None,
+        episode_starts: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """:return: ``V_k(s)`` of every primitive, ``(B, K)`` (only the value path runs, unless it reads ``mu_k``)."""
+        if self.value_input == "features_and_latent":
+            values = self.forward(obs, None, True, states, episode_starts).values
+            assert values is not None
+            return values
+        features, _ = self._memory(self.extractor(obs), states, episode_starts, None)
+        pi_in, vf_in = self._trunk_inputs(features)
+        latent_vf = self._fused_trunks(pi_in, vf_in)[1] if self.fused_trunks else self._value_trunk(vf_in, None)
+        return self.value_net(latent_vf)[..., 0].T

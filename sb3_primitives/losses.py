@@ -209,7 +209,7 @@ def primitive_losses(
         # Convert discrete action from float to long
         actions = actions.long().flatten()
     outputs, distribution, log_pi = policy.evaluate_primitives(
-        rollout_data.observations, actions, rollout_data.noise, rollout_data.chosen
+        rollout_data.observations, actions, rollout_data.noise, rollout_data.chosen, getattr(rollout_data, "sequence", None)
     )
     values_k = outputs.values
     # Normalize advantage: one shared scale (docs/DESIGN.md §2)

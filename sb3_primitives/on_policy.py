@@ -101,7 +101,11 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         raise NotImplementedError
 
     def _setup_model(self) -> None:
+        # SB3 builds its own buffer first: let it build a stock one (ours may need other arguments), replaced below
+        buffer_class: Any = self.rollout_buffer_class
+        self.rollout_buffer_class = None
         super()._setup_model()
+        self.rollout_buffer_class = buffer_class
         if not isinstance(self.policy, InfoBottleneckEnsemblePolicy):
             raise TypeError(
                 f"{type(self).__name__} needs an InfoBottleneckEnsemblePolicy (or 'MlpPolicy' / 'CnnPolicy' / "
@@ -110,14 +114,21 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         self.policy._stock_warning_issued = True  # this algorithm never calls the stock entry points
         # Saved with the model: a later change of the default cannot change the shapes of a saved model.
         self.policy_kwargs = {**self.policy_kwargs, "latent_dim": self.policy.latent_dim}
-        # primitives: replace SB3's buffer by one with the per-primitive fields (K is known once the policy exists).
-        buffer_class = self.rollout_buffer_class
-        if buffer_class is None or buffer_class in (RolloutBuffer, DictRolloutBuffer):
-            is_dict = isinstance(self.observation_space, spaces.Dict)
-            buffer_class = PrimitivesDictRolloutBuffer if is_dict else PrimitivesRolloutBuffer
-        elif not issubclass(buffer_class, (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer)):
+        if self.policy.recurrent != self._recurrent:
+            hint = "sb3_primitives.RecurrentPrimitivesPPO / RecurrentPrimitivesA2C" if self.policy.recurrent else (
+                "a RecurrentInfoBottleneckEnsemblePolicy"
+            )
             raise TypeError(
-                "rollout_buffer_class must subclass PrimitivesRolloutBuffer or PrimitivesDictRolloutBuffer, "
+                f"{type(self).__name__} cannot train a {'recurrent' if self.policy.recurrent else 'feed-forward'} "
+                f"policy ({type(self.policy).__name__}): use {hint}"
+            )
+        # primitives: replace SB3's buffer by one with the per-primitive fields (K is known once the policy exists).
+        box_buffer, dict_buffer = self._buffer_classes
+        if buffer_class is None or buffer_class in (RolloutBuffer, DictRolloutBuffer):
+            buffer_class = dict_buffer if isinstance(self.observation_space, spaces.Dict) else box_buffer
+        elif not issubclass(buffer_class, (box_buffer, dict_buffer)):
+            raise TypeError(
+                f"rollout_buffer_class must subclass {box_buffer.__name__} or {dict_buffer.__name__}, "
                 f"got {buffer_class.__name__}"
             )
         self.rollout_buffer_class = buffer_class
@@ -131,8 +142,16 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             n_envs=self.n_envs,
             n_primitives=self.policy.n_primitives,
             latent_dim=self.policy.latent_dim,
+            **self._buffer_kwargs(),
             **self.rollout_buffer_kwargs,
         )
+
+    _recurrent = False  # whether this algorithm trains recurrent policies
+    _buffer_classes: tuple[type[Any], type[Any]] = (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer)
+
+    def _buffer_kwargs(self) -> dict[str, Any]:
+        """:return: what this algorithm's buffer needs beyond the feed-forward one's arguments."""
+        return {}
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
         """

@@ -35,9 +35,12 @@ from sb3_primitives.ensemble import (
     ENCODER_LOG_STD_MAX,
     ENCODER_LOG_STD_MIN,
     GATING_MODES,
+    VALUE_INPUTS,
     PrimitiveAxis,
     PrimitiveEnsemble,
     PrimitiveOutputs,
+    RecurrentState,
+    SequenceInputs,
     gaussian_kl,
 )
 
@@ -67,6 +70,7 @@ class PrimitiveAction(NamedTuple):
     action_params: th.Tensor  # (B, K, P) decoder outputs (logits, or Gaussian means)
     noise: th.Tensor | None  # (B, K, d) encoder noise eps; None when deterministic (z = mu)
     values: th.Tensor | None  # (B, K) V_k, when asked for
+    states: RecurrentState | None = None  # recurrent policies: the cells' states after this step
 
 
 class RolloutExtras(NamedTuple):
@@ -77,6 +81,7 @@ class RolloutExtras(NamedTuple):
     chosen: th.Tensor  # (B,) the primitive that acted
     values: th.Tensor  # (B, K) V_k
     info_costs: th.Tensor  # (B, K) L_k
+    states: RecurrentState | None = None  # recurrent policies: the cells' states after this step
 
 
 # 0.1.0 kept every network on the policy itself; these are its state-dict prefixes (see _convert_v0_1_0).
@@ -157,7 +162,11 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param encoder_init_gain: Orthogonal gain of the encoder mean layer (with ``ortho_init``); the default 0.01 starts
         every ``L_k`` near 0, so alpha starts uniform, but the product of two near-zero layers (encoder mean, action
         head) under unit noise learns slowly at small budgets; sqrt(2), as SB3's hidden layers, does not
+    :param value_input: What each primitive's value trunk reads: ``"features"`` (as SB3's critic) or
+        ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C)
     """
+
+    recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
 
     def __init__(
         self,
@@ -187,6 +196,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         decoder_net_arch: list[int] | None = None,
         encoder_log_std_init: float = 0.0,
         encoder_init_gain: float = 0.01,
+        value_input: str = "features",
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
@@ -210,6 +220,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             "encoder_log_std_init", encoder_log_std_init, minimum=ENCODER_LOG_STD_MIN, maximum=ENCODER_LOG_STD_MAX
         )
         self.encoder_init_gain = check_float("encoder_init_gain", encoder_init_gain, minimum=0.0, min_inclusive=False)
+        self.value_input = check_choice("value_input", value_input, VALUE_INPUTS)
         check_float("log_std_init", log_std_init)
         self._stock_warning_issued = False
         super().__init__(
@@ -246,6 +257,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 decoder_net_arch=self.decoder_net_arch,
                 encoder_log_std_init=self.encoder_log_std_init,
                 encoder_init_gain=self.encoder_init_gain,
+                value_input=self.value_input,
             )
         )
         return data
@@ -262,10 +274,11 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         arch = check_int_list("net_arch", net_arch, minimum=1, allow_none=True)
         return arch, arch
 
-    def _build(self, lr_schedule: Schedule) -> None:
+    def _ensemble_kwargs(self) -> dict[str, Any]:
+        """:return: the ensemble's constructor arguments (a subclass adds its own)."""
         pi_arch, vf_arch = self._arch()
-        self.ensemble = PrimitiveEnsemble(
-            self.make_features_extractor,
+        return dict(
+            make_extractor=self.make_features_extractor,
             n_primitives=self.n_primitives,
             latent_dim=self.latent_dim,
             n_action_params=n_action_params(self.action_space),
@@ -282,7 +295,14 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             log_std_init=self.log_std_init,
             encoder_log_std_init=self.encoder_log_std_init,
             encoder_init_gain=self.encoder_init_gain,
+            value_input=self.value_input,
         )
+
+    def _make_ensemble(self) -> PrimitiveEnsemble:
+        return PrimitiveEnsemble(**self._ensemble_kwargs())
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        self.ensemble = self._make_ensemble()
         # The extractors ActorCriticPolicy.__init__ made are replaced by the ensemble's (the properties below).
         for name in _SB3_EXTRACTORS:
             self._modules.pop(name, None)
@@ -323,17 +343,28 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         return super().load_state_dict(state_dict, strict=strict, assign=assign)
 
     # --- the batched forward pass ------------------------------------------------------------------------------
-    def primitive_forward(self, obs: PyTorchObs, noise: th.Tensor | None = None, with_values: bool = True) -> PrimitiveOutputs:
+    def primitive_forward(
+        self,
+        obs: PyTorchObs,
+        noise: th.Tensor | None = None,
+        with_values: bool = True,
+        states: RecurrentState | None = None,
+        episode_starts: th.Tensor | None = None,
+        mask: th.Tensor | None = None,
+    ) -> PrimitiveOutputs:
         """
         Run all K primitives on a batch (:meth:`PrimitiveEnsemble.forward` on the preprocessed observation).
 
         :param obs: Observation tensor (or dict of tensors)
         :param noise: Encoder noise ``eps`` of shape ``(B, K, d)``; None for the noise-free encoder ``z = mu``
         :param with_values: Also compute the value heads
+        :param states: Recurrent policies: the cells' states before this batch
+        :param episode_starts: Recurrent policies: which envs start an episode (the states are reset there)
+        :param mask: Recurrent policies: a minibatch of padded sequences (``SequenceInputs.mask``)
         :return: The primitives' outputs
         """
         preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
-        return self.ensemble(preprocessed, noise, with_values)
+        return self.ensemble(preprocessed, noise, with_values, states, episode_starts, mask)
 
     def distribution_from_outputs(
         self, outputs: PrimitiveOutputs, chosen: th.Tensor | None = None
@@ -368,7 +399,14 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 "wrap the env in stable_baselines3.common.vec_env.VecCheckNan to find the step)"
             )
 
-    def act(self, obs: PyTorchObs, deterministic: bool = False, with_values: bool = False) -> PrimitiveAction:
+    def act(
+        self,
+        obs: PyTorchObs,
+        deterministic: bool = False,
+        with_values: bool = False,
+        states: RecurrentState | None = None,
+        episode_starts: th.Tensor | None = None,
+    ) -> PrimitiveAction:
         """
         The one way the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 
@@ -378,11 +416,14 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :param obs: Observation tensor (or dict of tensors), batch first
         :param deterministic: Noise-free encoder, argmax selection, the acting primitive's mode
         :param with_values: Also compute ``V_k``
-        :return: actions, acting primitive, log-prob, alpha, information costs, decoder outputs, noise, values
+        :param states: Recurrent policies: the cells' states before this step, ``(n_cells, B, H)`` each
+        :param episode_starts: Recurrent policies: ``(B,)``, 1 where an episode starts (the states are reset there)
+        :return: actions, acting primitive, log-prob, alpha, information costs, decoder outputs, noise, values, and
+            the new states (recurrent policies)
         :raises ValueError: on non-finite decoder outputs or information costs
         """
         noise = None if deterministic else self.sample_noise(self._batch_size(obs))
-        outputs = self.primitive_forward(obs, noise, with_values=with_values)
+        outputs = self.primitive_forward(obs, noise, with_values, states, episode_starts)
         self._check_finite(outputs)
         distribution = self.distribution_from_outputs(outputs)
         actions, chosen = distribution.act(deterministic)
@@ -390,37 +431,53 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         alpha = outputs.log_alpha.exp()
         return PrimitiveAction(
-            actions, chosen, log_prob, alpha, outputs.info_costs, outputs.action_params, noise, outputs.values
+            actions, chosen, log_prob, alpha, outputs.info_costs, outputs.action_params, noise, outputs.values, outputs.states
         )
 
     # --- used by sb3_primitives.PPO / A2C ------------------------------------------------------------------------
-    def rollout_step(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor, RolloutExtras]:
+    def rollout_step(
+        self, obs: PyTorchObs, states: RecurrentState | None = None, episode_starts: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RolloutExtras]:
         """
         Act with fresh encoder noise and return what the rollout buffer stores.
 
         :param obs: Observation
-        :return: actions, total values ``(B, 1)``, log-probs ``(B,)`` and the per-primitive extras
+        :param states: Recurrent policies: the cells' states before this step
+        :param episode_starts: Recurrent policies: where an episode starts
+        :return: actions, total values ``(B, 1)``, log-probs ``(B,)`` and the per-primitive extras (with the new states)
         """
-        step = self.act(obs, deterministic=False, with_values=True)
+        step = self.act(obs, deterministic=False, with_values=True, states=states, episode_starts=episode_starts)
         assert step.noise is not None and step.values is not None
-        extras = RolloutExtras(step.noise, step.alpha, step.chosen, step.values, step.info_costs)
+        extras = RolloutExtras(step.noise, step.alpha, step.chosen, step.values, step.info_costs, step.states)
         return step.actions, step.values.sum(-1, keepdim=True), step.log_prob, extras
 
     def evaluate_primitives(
-        self, obs: PyTorchObs, actions: th.Tensor, noise: th.Tensor, chosen: th.Tensor
+        self,
+        obs: PyTorchObs,
+        actions: th.Tensor,
+        noise: th.Tensor,
+        chosen: th.Tensor,
+        sequence: SequenceInputs | None = None,
     ) -> tuple[PrimitiveOutputs, PrimitiveMixtureDistribution, th.Tensor]:
         """
         Re-evaluate stored actions with the stored noise and choice (``z = mu_new + sigma_new * eps_old``).
 
+        :param sequence: Recurrent policies: where the minibatch's steps sit in padded sequences
         :return: the outputs, the distribution and ``log pi_k(a)`` for every primitive ``(B, K)``
         """
-        outputs = self.primitive_forward(obs, noise)
+        if sequence is None:
+            outputs = self.primitive_forward(obs, noise)
+        else:
+            outputs = self.primitive_forward(obs, noise, True, sequence.states, sequence.episode_starts, sequence.mask)
         distribution = self.distribution_from_outputs(outputs, chosen=chosen)
         return outputs, distribution, distribution.primitive_log_prob(actions)
 
-    def predict_primitive_values(self, obs: PyTorchObs) -> th.Tensor:
-        """:return: ``V_k(s)`` of every primitive, ``(B, K)``."""
-        return self.ensemble.values(preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images))
+    def predict_primitive_values(
+        self, obs: PyTorchObs, states: RecurrentState | None = None, episode_starts: th.Tensor | None = None
+    ) -> th.Tensor:
+        """:return: ``V_k(s)`` of every primitive, ``(B, K)`` (recurrent policies: from ``states``, ``episode_starts``)."""
+        preprocessed = preprocess_obs(obs, self.observation_space, normalize_images=self.normalize_images)
+        return self.ensemble.values(preprocessed, states, episode_starts)
 
     def primitive_weights(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """:return: the information costs ``L_k`` and the selection weights ``alpha``, each ``(B, K)``."""

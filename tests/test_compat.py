@@ -58,3 +58,21 @@ def test_copied_sb3_code_matches_installed_sb3():
         f"stable-baselines3 {sb3.__version__} changed {changed} (the copies follow {SB3_VERSION}): port the changes into "
         "sb3_primitives/on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
     )
+
+
+def test_copied_sb3_contrib_code_matches_installed_sb3_contrib():
+    """recurrent/on_policy.py and recurrent/policies.py reproduce sb3-contrib's recurrent rollouts and predict."""
+    import sb3_contrib
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    from sb3_primitives.recurrent.on_policy import SB3_CONTRIB_SOURCE_HASHES, SB3_CONTRIB_VERSION
+
+    sources = {
+        "RecurrentPPO.collect_rollouts": sb3_contrib.RecurrentPPO.collect_rollouts,
+        "RecurrentActorCriticPolicy.predict": RecurrentActorCriticPolicy.predict,
+    }
+    changed = [name for name, function in sources.items() if _source_hash(function) != SB3_CONTRIB_SOURCE_HASHES[name]]
+    assert not changed, (
+        f"sb3-contrib {sb3_contrib.__version__} changed {changed} (the copies follow {SB3_CONTRIB_VERSION}): port the "
+        "changes into sb3_primitives/recurrent/, then update SB3_CONTRIB_SOURCE_HASHES"
+    )

@@ -10,8 +10,10 @@
 - direction: one-hot of the 4 headings (SB3's ``preprocess_obs`` one-hots the ``Discrete(4)``; a raw index is
   one-hotted here).
 
-The paper's "observation-rnn", a GRU over time, is not part of this module: SB3's policies are feed-forward, so the
-extractor sees a single step. Everything in ``forward`` is free of data-dependent Python control flow.
+The paper's "observation-rnn", a GRU over time, is not part of this module (the extractor sees a single step): the
+recurrent policies (:mod:`sb3_primitives.recurrent`) run one after it on the first ``recurrent_features_dim`` features
+(image and direction) and concatenate the mission encoding after it, as the paper's observation and goal encoders.
+Everything in ``forward`` is free of data-dependent Python control flow.
 """
 
 from __future__ import annotations
@@ -131,6 +133,8 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
         super().__init__(observation_space, features_dim=n_flat + 4 * has_direction + gru_hidden)
 
         self.has_direction = has_direction
+        # features [image, direction | mission]: a recurrent policy's cell reads the first part (appendix C)
+        self.recurrent_features_dim = n_flat + 4 * has_direction
         self.cnn = cnn
         self.embedding = nn.Embedding(vocab_size, embedding_dim)  # N(0, 1) init (appendix "Implementation details")
         self.gru = LinearGRU(embedding_dim, gru_hidden)

@@ -1,0 +1,304 @@
+"""Recurrent primitives: the batched cells, states through rollouts and minibatches, the PPO ratio, predict with
+state, save / load, checks and a task that needs memory."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from sb3_contrib import RecurrentPPO
+from stable_baselines3 import PPO as StockPPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import IdentityEnvBox
+from stable_baselines3.common.evaluation import evaluate_policy
+
+from sb3_primitives import PPO
+from sb3_primitives.checks import OptionError
+from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.envs.memory import CueMemoryEnv
+from sb3_primitives.recurrent import (
+    BatchedRNNCell,
+    RecurrentInfoBottleneckEnsemblePolicy,
+    RecurrentPrimitivesA2C,
+    RecurrentPrimitivesPPO,
+)
+
+SMALL = dict(n_primitives=3, latent_dim=4, net_arch=[16], rnn_hidden_size=8)
+
+
+def cue_env(n_envs: int = 2, seed: int = 0, delay: int = 2):
+    return make_vec_env(CueMemoryEnv, n_envs=n_envs, seed=seed, env_kwargs=dict(delay=delay))
+
+
+def box_env(n_envs: int = 2, seed: int = 0):
+    return make_vec_env(lambda: IdentityEnvBox(eps=0.5, ep_length=5), n_envs=n_envs, seed=seed)
+
+
+@pytest.mark.parametrize("rnn_type", ["gru", "lstm"])
+def test_batched_rnn_cell_matches_torch(rnn_type: str):
+    """Each slice computes PyTorch's GRUCell / LSTMCell, and the state is zeroed before an episode-starting step."""
+    th.manual_seed(0)
+    n, s, t, f, h = 2, 3, 5, 4, 6
+    cell = BatchedRNNCell(n, f, h, rnn_type)
+    torch_cells = [(th.nn.GRUCell if rnn_type == "gru" else th.nn.LSTMCell)(f, h) for _ in range(n)]
+    with th.no_grad():
+        for i, tc in enumerate(torch_cells):
+            tc.weight_ih.copy_(cell.weight_ih[i].T)
+            tc.weight_hh.copy_(cell.weight_hh[i].T)
+            tc.bias_ih.copy_(cell.bias_ih[i])
+            tc.bias_hh.copy_(cell.bias_hh[i])
+    x = th.randn(n, s, t, f)
+    h0, c0 = th.randn(n, s, h), th.randn(n, s, h)
+    starts = th.zeros(s, t)
+    starts[1, 2] = 1.0  # sequence 1 starts an episode at step 2
+    out, (h_last, c_last) = cell(x, (h0, c0), starts)
+    for i, tc in enumerate(torch_cells):
+        hi, ci = h0[i].clone(), c0[i].clone()
+        for step in range(t):
+            keep = (1 - starts[:, step]).unsqueeze(1)
+            if rnn_type == "gru":
+                hi = tc(x[i, :, step], hi * keep)
+            else:
+                hi, ci = tc(x[i, :, step], (hi * keep, ci * keep))
+            th.testing.assert_close(out[i, :, step], hi, rtol=1e-5, atol=1e-5)
+        th.testing.assert_close(h_last[i], hi, rtol=1e-5, atol=1e-5)
+        if rnn_type == "lstm":
+            th.testing.assert_close(c_last[i], ci, rtol=1e-5, atol=1e-5)
+    th.testing.assert_close(c_last, c0) if rnn_type == "gru" else None
+
+
+@pytest.mark.parametrize("selection", SELECTION_MODES)
+@pytest.mark.parametrize("env_kind", ["discrete", "box"])
+def test_ratio_is_one_at_zero_lr(selection: str, env_kind: str):
+    """Stored noise, choice and states: the minibatch's sequences reproduce the rollout's log-probs exactly."""
+    env = cue_env() if env_kind == "discrete" else box_env()
+    model = RecurrentPrimitivesPPO(
+        "MlpPolicy",
+        env,
+        learning_rate=0.0,
+        n_steps=24,
+        batch_size=20,  # not a multiple of the episode length: sequences cut by minibatches and padded
+        n_epochs=2,
+        seed=1,
+        policy_kwargs=dict(SMALL, selection=selection),
+    )
+    model.learn(48)
+    assert model.logger.name_to_value["train/clip_fraction"] == 0.0
+    assert abs(model.logger.name_to_value["train/approx_kl"]) < 1e-6
+    buffer = model.rollout_buffer
+    effect = 0.0
+    for batch in buffer.get(20):
+        actions = batch.actions.long().flatten() if env_kind == "discrete" else batch.actions
+        with th.no_grad():
+            outputs, dist, log_pi = model.policy.evaluate_primitives(
+                batch.observations, actions, batch.noise, batch.chosen, batch.sequence
+            )
+            log_prob = dist.combine_log_prob(outputs.log_alpha, log_pi, batch.chosen)
+            # without the stored states (zeros at every sequence start) the log-probs differ: the states are used
+            zeros = tuple(th.zeros_like(x) for x in batch.sequence.states)
+            outputs0, _, _ = model.policy.evaluate_primitives(
+                batch.observations, actions, batch.noise, batch.chosen, batch.sequence._replace(states=zeros)
+            )
+        th.testing.assert_close(log_prob, batch.old_log_prob, rtol=0, atol=1e-5)
+        th.testing.assert_close(outputs.values, batch.old_values_k, rtol=0, atol=1e-5)
+        effect = max(effect, (outputs0.values - outputs.values).abs().max().item())
+    assert effect > 1e-4
+
+
+def _step_states(policy: RecurrentInfoBottleneckEnsemblePolicy, obs: np.ndarray, states, starts: np.ndarray):
+    with th.no_grad():
+        step = policy.act(
+            th.as_tensor(obs), deterministic=True, states=states, episode_starts=th.as_tensor(starts, dtype=th.float32)
+        )
+    return step.states
+
+
+def test_states_reset_at_episode_starts_and_carried():
+    """The buffer's state at step t+1 is the cell run on step t's observation from step t's state, reset where an
+    episode starts; elsewhere it is carried (not zero)."""
+    model = RecurrentPrimitivesA2C("MlpPolicy", cue_env(n_envs=3, delay=2), n_steps=12, seed=0, policy_kwargs=SMALL)
+    model.learn(36)
+    buffer = model.rollout_buffer
+    # after get() the arrays are flattened; read a fresh rollout instead
+    model.collect_rollouts(model.env, model._init_callback(None), buffer, 12)  # type: ignore[arg-type]
+    h, c = buffer.hidden_states_pi, buffer.cell_states_pi  # (n_steps, n_cells, n_envs, H)
+    starts = buffer.episode_starts  # (n_steps, n_envs)
+    assert starts[1:].sum() > 0 and (1 - starts[1:]).sum() > 0  # both cases occur in the rollout
+    carried = 0
+    for t in range(11):
+        states = (th.as_tensor(h[t]), th.as_tensor(c[t]))
+        expected = _step_states(model.policy, buffer.observations[t], states, starts[t])
+        np.testing.assert_allclose(h[t + 1], expected[0].numpy(), rtol=1e-5, atol=1e-6)
+        # a zero state instead of the stored one gives another state unless the step starts an episode
+        from_zero = _step_states(model.policy, buffer.observations[t], tuple(th.zeros_like(x) for x in states), starts[t])
+        same = np.isclose(h[t + 1], from_zero[0].numpy(), atol=1e-6).all(axis=(0, 2))  # per env
+        np.testing.assert_array_equal(same[starts[t] == 1], True)
+        carried += int((~same[starts[t] == 0]).sum())
+    assert carried > 0
+
+
+def test_predict():
+    """sb3-contrib's predict: state None at the start, (h, c) back, episode_start resets, single observations."""
+    model = RecurrentPrimitivesPPO("MlpPolicy", cue_env(n_envs=2), n_steps=16, batch_size=16, seed=0, policy_kwargs=SMALL)
+    env = model.get_env()
+    obs = env.reset()
+    actions, state = model.predict(obs, deterministic=True)
+    assert actions.shape == (2,) and len(state) == 2
+    assert state[0].shape == (3, 2, 8) and state[1].shape == (3, 2, 8)
+    _actions2, state2 = model.predict(obs, state=state, episode_start=np.array([True, False]), deterministic=True)
+    _, fresh = model.predict(obs, state=None, episode_start=np.array([True, True]), deterministic=True)
+    np.testing.assert_allclose(state2[0][:, 0], fresh[0][:, 0], atol=1e-6)  # env 0 was reset: as from zeros
+    assert not np.allclose(state2[0][:, 1], fresh[0][:, 1])  # env 1 carried its state
+    # one observation (not vectorised)
+    single, single_state = model.predict(obs[0], deterministic=True)
+    assert np.shape(single) == () and single_state[0].shape == (3, 1, 8)
+    # SB3's evaluate_policy passes the state along
+    mean, _ = evaluate_policy(model, env, n_eval_episodes=4, deterministic=True)
+    assert 0.0 <= mean <= 1.0
+
+
+def test_save_load(tmp_path):
+    """A fresh process gets the same deterministic actions and states from the same observations and states."""
+    model = RecurrentPrimitivesPPO("MlpPolicy", box_env(n_envs=1), n_steps=16, batch_size=16, seed=0, policy_kwargs=SMALL)
+    model.learn(32)
+    path = tmp_path / "model.zip"
+    model.save(path)
+    rng = np.random.default_rng(0)
+    observations = rng.uniform(-1, 1, (6, 1, 1)).astype(np.float32)
+    np.save(tmp_path / "obs.npy", observations)
+    starts = [True, False, False, True, False, False]
+
+    def run(m):
+        state, out = None, []
+        for obs, start in zip(observations, starts, strict=True):
+            action, state = m.predict(obs, state=state, episode_start=np.array([start]), deterministic=True)
+            out.append(np.concatenate([action.ravel(), state[0].ravel()]))
+        return np.stack(out)
+
+    expected = run(model)
+    code = (
+        "import numpy as np, sys\n"
+        "from sb3_primitives.recurrent import RecurrentPrimitivesPPO\n"
+        f"m = RecurrentPrimitivesPPO.load({str(path)!r})\n"
+        f"obs = np.load({str(tmp_path / 'obs.npy')!r}); starts = {starts!r}; state = None; out = []\n"
+        "for o, s in zip(obs, starts):\n"
+        "    a, state = m.predict(o, state=state, episode_start=np.array([s]), deterministic=True)\n"
+        "    out.append(np.concatenate([a.ravel(), state[0].ravel()]))\n"
+        f"np.save({str(tmp_path / 'out.npy')!r}, np.stack(out))\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    np.testing.assert_array_equal(np.load(tmp_path / "out.npy"), expected)
+    loaded = RecurrentPrimitivesPPO.load(path, env=box_env(n_envs=1))
+    assert loaded.policy.rnn_hidden_size == 8 and loaded.policy.n_primitives == 3
+    loaded.learn(16)  # training resumes after load (states re-initialised)
+
+
+@pytest.mark.parametrize(
+    "layout",
+    [
+        dict(share_features_extractor=False),  # 2K cells: the value path has its own
+        dict(share_primitive_trunk=True),  # one extractor and one cell for all primitives
+        dict(value_input="features_and_latent", rnn_type="lstm"),  # the paper's value input, LSTM cells
+        dict(gating="learned"),
+    ],
+)
+def test_layouts(layout: dict):
+    model = RecurrentPrimitivesPPO(
+        "MlpPolicy",
+        cue_env(),
+        learning_rate=0.0,
+        n_steps=16,
+        batch_size=12,
+        n_epochs=1,
+        seed=0,
+        policy_kwargs=dict(SMALL, **layout),
+    )
+    model.learn(32)
+    assert abs(model.logger.name_to_value["train/approx_kl"]) < 1e-6
+    n_cells = model.policy.state_shape[0]
+    assert n_cells == {"share_features_extractor": 6, "share_primitive_trunk": 1}.get(next(iter(layout)), 3)
+    axes = model.policy.primitive_axes()
+    memory_axis = axes["ensemble.memory.weight_ih"]
+    assert (memory_axis is None) == bool(layout.get("share_primitive_trunk"))
+
+
+def test_minigrid_extractor():
+    """The paper's MiniGrid primitive: CNN -> cell on the image features, the mission encoding beside it."""
+    from sb3_primitives.envs import MiniGridFeaturesExtractor
+
+    env = make_vec_env("Primitives-Pickup-v0", n_envs=2, seed=0)
+    model = RecurrentPrimitivesA2C(
+        "MultiInputPolicy",
+        env,
+        n_steps=5,
+        seed=0,
+        policy_kwargs=dict(
+            n_primitives=2,
+            latent_dim=8,
+            net_arch=[],
+            rnn_hidden_size=16,
+            value_input="features_and_latent",
+            features_extractor_class=MiniGridFeaturesExtractor,
+            features_extractor_kwargs=dict(embedding_dim=8, gru_hidden=8),
+        ),
+    )
+    ensemble = model.policy.ensemble
+    assert ensemble.memory.input_size == ensemble.features_dim - 8  # the mission's 8 bypass the cell
+    assert ensemble.pi_net.in_features if hasattr(ensemble.pi_net, "in_features") else True
+    model.learn(20)
+    obs = env.reset()
+    actions, state = model.predict(obs)
+    assert actions.shape == (2,) and state[0].shape == (2, 2, 16)
+
+
+def test_bad_arguments():
+    with pytest.raises(OptionError, match="rnn_type"):
+        RecurrentPrimitivesPPO("MlpPolicy", cue_env(), policy_kwargs=dict(rnn_type="rnn"))
+    with pytest.raises(OptionError, match="rnn_hidden_size"):
+        RecurrentPrimitivesPPO("MlpPolicy", cue_env(), policy_kwargs=dict(rnn_hidden_size=0))
+    with pytest.raises(OptionError, match="value_input"):
+        RecurrentPrimitivesPPO("MlpPolicy", cue_env(), policy_kwargs=dict(value_input="latent"))
+    from sb3_primitives import InfoBottleneckEnsemblePolicy
+
+    with pytest.raises(TypeError, match="feed-forward"):
+        RecurrentPrimitivesPPO(InfoBottleneckEnsemblePolicy, cue_env())
+    with pytest.raises(TypeError, match="RecurrentPrimitivesPPO"):
+        PPO(RecurrentInfoBottleneckEnsemblePolicy, cue_env())
+    model = RecurrentPrimitivesPPO("MlpPolicy", cue_env(), n_steps=8, batch_size=8, policy_kwargs=SMALL)
+    obs = model.get_env().reset()
+    with pytest.raises(ValueError, match="state arrays must have shape"):
+        model.predict(obs, state=(np.zeros((3, 1, 8)), np.zeros((3, 1, 8))))
+    with pytest.raises(ValueError, match="episode_start must have one entry per env"):
+        model.predict(obs, episode_start=np.array([True]))
+    with pytest.raises(TypeError, match="needs the recurrent states"):
+        model.policy.predict_values(th.as_tensor(obs))
+    with pytest.raises(TypeError, match="needs the recurrent states"):
+        StockPPO(RecurrentInfoBottleneckEnsemblePolicy, cue_env(), n_steps=8, batch_size=8).learn(8)
+    assert isinstance(model.action_space, spaces.Discrete)
+
+
+def test_memory_task_learning():
+    """On a task that needs memory the recurrent ensemble learns it, the feed-forward ensemble and flat PPO cannot
+    (at most 1/2 on 2 cues), and it reaches what sb3-contrib's RecurrentPPO reaches at the same budget."""
+    kwargs = dict(n_steps=32, batch_size=64, n_epochs=4, learning_rate=1e-3, seed=0)
+    steps, net = 10_000, dict(net_arch=[32])
+
+    def score(model) -> float:
+        model.learn(steps)
+        return evaluate_policy(model, cue_env(n_envs=8, seed=100, delay=4), n_eval_episodes=100)[0]
+
+    recurrent = score(
+        RecurrentPrimitivesPPO(
+            "MlpPolicy", cue_env(8, delay=4), policy_kwargs=dict(n_primitives=4, rnn_hidden_size=32, **net), **kwargs
+        )
+    )
+    contrib = score(
+        RecurrentPPO("MlpLstmPolicy", cue_env(8, delay=4), policy_kwargs=dict(lstm_hidden_size=32, **net), **kwargs)
+    )
+    feed_forward = score(PPO("MlpPolicy", cue_env(8, delay=4), policy_kwargs=dict(n_primitives=4, **net), **kwargs))
+    flat = score(StockPPO("MlpPolicy", cue_env(8, delay=4), policy_kwargs=net, **kwargs))
+    assert recurrent >= 0.9, (recurrent, contrib, feed_forward, flat)
+    assert recurrent >= contrib - 0.1
+    assert feed_forward <= 0.7 and flat <= 0.7
