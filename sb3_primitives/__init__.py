@@ -11,6 +11,11 @@ from sb3_primitives.policies import (
     MultiInputPolicy,
 )
 from sb3_primitives.ppo import PrimitivesPPO
+from sb3_primitives.recurrent import (
+    RecurrentInfoBottleneckEnsemblePolicy,
+    RecurrentPrimitivesA2C,
+    RecurrentPrimitivesPPO,
+)
 
 try:  # register the paper's environments (sb3_primitives/envs)
     import sb3_primitives.envs  # noqa: F401
@@ -35,4 +40,7 @@ __all__ = [
     "PrimitivesDictRolloutBuffer",
     "PrimitivesPPO",
     "PrimitivesRolloutBuffer",
+    "RecurrentInfoBottleneckEnsemblePolicy",
+    "RecurrentPrimitivesA2C",
+    "RecurrentPrimitivesPPO",
 ]

@@ -379,6 +379,10 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             outputs.action_params, outputs.log_alpha, log_std, chosen=chosen
         )
 
+    def initial_state(self, n_envs: int) -> RecurrentState | None:
+        """:return: the states to start ``n_envs`` episodes from: None (recurrent policies: zeros)."""
+        return None
+
     def sample_noise(self, batch_size: int) -> th.Tensor:
         """:return: encoder noise ``eps ~ N(0, I)`` of shape ``(batch_size, K, latent_dim)``."""
         device = self.ensemble.encoder.bias.device  # (SB3's self.device walks every parameter: once per step adds up)

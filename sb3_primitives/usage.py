@@ -423,11 +423,15 @@ def evaluate_usage(
     counts = np.zeros(n_envs, dtype=np.int64)
     obs = env.reset()
     policy.set_training_mode(False)
+    # recurrent policies carry their cells' states (reset where an episode starts); None for feed-forward ones
+    states, episode_starts = policy.initial_state(n_envs), th.ones(n_envs)
     assert env.action_space.shape is not None  # the policy acts in it: Box, Discrete, MultiDiscrete, MultiBinary
     for _ in range(max_steps):
         obs_t = policy.obs_to_tensor(obs)[0]
         with th.no_grad():
-            step = policy.act(obs_t, deterministic=deterministic)
+            starts = episode_starts.to(policy.device)
+            step = policy.act(obs_t, deterministic=deterministic, states=states, episode_starts=starts)
+            states = step.states
             chosen = step.chosen
             params = step.action_params.gather(
                 1, chosen.reshape(-1, 1, 1).expand(-1, 1, step.action_params.shape[-1])
@@ -455,6 +459,7 @@ def evaluate_usage(
         if walls is None:
             walls = grid_walls(env, 0)
         obs, rewards, dones, infos = env.step(step_actions)
+        episode_starts = th.as_tensor(dones, dtype=th.float32)
         returns += rewards
         for i in np.flatnonzero(dones).tolist():
             if counts[i] < targets[i]:

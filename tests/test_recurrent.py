@@ -302,3 +302,48 @@ def test_memory_task_learning():
     assert recurrent >= 0.9, (recurrent, contrib, feed_forward, flat)
     assert recurrent >= contrib - 0.1
     assert feed_forward <= 0.7 and flat <= 0.7
+
+
+def _deterministic_rollout(model, obs: np.ndarray, n_steps: int = 3) -> np.ndarray:
+    """Actions of ``n_steps`` deterministic steps from zero states, the same observation each step."""
+    policy, out = model.policy, []
+    states = policy.initial_state(obs.shape[0])
+    for t in range(n_steps):
+        with th.no_grad():
+            step = policy.act(th.as_tensor(obs), True, states=states, episode_starts=th.full((obs.shape[0],), float(t == 0)))
+        states = step.states
+        out.append(step.actions.numpy())
+    return np.array(out)
+
+
+def test_transfer():
+    """Copy, combine, remove, add and freeze work on the recurrent cells like on every declared primitive tensor."""
+    from sb3_primitives.transfer import add_primitives, combine, freeze_primitives, remove_primitives, transfer_to_env
+
+    env = cue_env()
+    model = RecurrentPrimitivesA2C("MlpPolicy", env, n_steps=8, seed=0, policy_kwargs=dict(SMALL, n_primitives=2))
+    model.learn(64)
+    obs = env.reset()
+    expected = _deterministic_rollout(model, obs)
+    combined = combine(model, model)
+    assert combined.policy.n_primitives == 4 and isinstance(combined, RecurrentPrimitivesA2C)
+    np.testing.assert_array_equal(_deterministic_rollout(combined, obs), expected)
+    np.testing.assert_array_equal(_deterministic_rollout(remove_primitives(combined, [2, 3]), obs), expected)
+    np.testing.assert_array_equal(_deterministic_rollout(transfer_to_env(model, env), obs), expected)
+    assert add_primitives(model, 1).policy.state_shape == (3, 8)
+    frozen = freeze_primitives(transfer_to_env(model, env), [0])
+    before = frozen.policy.ensemble.memory.weight_ih.detach().clone()
+    frozen.learn(64)
+    after = frozen.policy.ensemble.memory.weight_ih.detach()
+    assert th.equal(before[0], after[0]) and not th.equal(before[1], after[1])
+
+
+def test_usage():
+    """Usage evaluation carries the states; the usage statistics are logged like the feed-forward ones."""
+    from sb3_primitives.usage import evaluate_usage
+
+    model = RecurrentPrimitivesPPO("MlpPolicy", cue_env(), n_steps=16, batch_size=16, seed=0, policy_kwargs=SMALL)
+    model.learn(32)
+    assert "primitives/usage_0" in model.logger.name_to_value
+    evaluation = evaluate_usage(model, cue_env(seed=3), n_episodes=4, deterministic=False)
+    assert len(evaluation.episode_returns) == 4
