@@ -2,6 +2,7 @@
 
 from sb3_primitives.a2c import PrimitivesA2C
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.option_critic import OptionCriticPPO
 from sb3_primitives.policies import (
     CnnPolicy,
     InfoBottleneckEnsembleCnnPolicy,
@@ -36,6 +37,7 @@ __all__ = [
     "MlpPolicy",
     "MultiInputInfoBottleneckEnsemblePolicy",
     "MultiInputPolicy",
+    "OptionCriticPPO",
     "PrimitivesA2C",
     "PrimitivesDictRolloutBuffer",
     "PrimitivesPPO",
