@@ -119,6 +119,22 @@ def reward_share_loss(
     return -(own_alpha * rewards.unsqueeze(-1)).sum(-1).mean()
 
 
+def reward_share_covariance(alpha: th.Tensor, env_rewards: th.Tensor) -> th.Tensor:
+    """
+    ``sum_k |cov_t(alpha_k, r_t)|``: how unevenly the reward is shared (the ``train/reward_share_cov`` log key). The
+    reward-share loss is ``-sum_k cov(alpha_k, r)`` with the mean baseline, whose value is 0 by construction (the
+    covariances cancel since ``sum_k alpha_k = 1``); only its gradient moves alpha. This is 0 when the reward does not
+    depend on who is selected and grows as some primitives are selected where the reward is.
+
+    :param alpha: ``(B, K)`` selection weights
+    :param env_rewards: ``(B,)``
+    :return: scalar (no gradient)
+    """
+    with th.no_grad():
+        centred = env_rewards - env_rewards.mean()
+        return (alpha * centred.unsqueeze(-1)).mean(0).abs().sum()
+
+
 def ppo_surrogate(
     log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float
 ) -> tuple[th.Tensor, th.Tensor]:
@@ -250,6 +266,7 @@ def primitive_losses(
         )
     else:
         share_loss = th.zeros((), device=log_prob.device)
+    share_cov = reward_share_covariance(outputs.log_alpha.detach().exp(), rollout_data.env_rewards)
 
     loss = (
         policy_loss
@@ -267,6 +284,7 @@ def primitive_losses(
         info_ind=info_ind,
         l_reg=info_reg,
         reward_share_loss=share_loss,
+        reward_share_cov=share_cov,
         log_prob=log_prob,
         ratio=ratio if ratio is not None else th.ones_like(log_prob),
     )

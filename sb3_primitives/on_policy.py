@@ -35,7 +35,7 @@ SB3_SOURCE_HASHES = {
     "A2C.train": "298ebd063ccbd989",
     "BasePolicy.predict": "47903eef7db6a63f",
 }
-_LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_loss")
+_LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
 
 
 def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
@@ -371,13 +371,16 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
 
         # Logs
         self.logger.record("train/entropy_loss", np.mean(terms.get("entropy_loss", [np.nan])))
-        self.logger.record("train/policy_gradient_loss", np.mean(terms.get("policy_loss", [np.nan])))
+        # SB3's names: PPO logs policy_gradient_loss, A2C policy_loss
+        policy_key = "train/policy_gradient_loss" if clip_range is not None else "train/policy_loss"
+        self.logger.record(policy_key, np.mean(terms.get("policy_loss", [np.nan])))
         self.logger.record("train/value_loss", np.mean(terms.get("value_loss", [np.nan])))
         self.logger.record("train/info_ind_loss", np.mean(terms.get("info_ind", [np.nan])))
         self.logger.record("train/l_reg", np.mean(terms.get("l_reg", [np.nan])))
-        self.logger.record("train/reward_share_loss", np.mean(terms.get("reward_share_loss", [np.nan])))
-        self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)
-        if clip_range is not None:
+        # primitives: the reward-share loss is 0 in value (losses.reward_share_covariance): its covariance instead
+        self.logger.record("train/reward_share_cov", np.mean(terms.get("reward_share_cov", [np.nan])))
+        if clip_range is not None:  # PPO (SB3's A2C logs no approx_kl)
+            self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)
             self.logger.record("train/clip_fraction", np.mean(clip_fractions) if clip_fractions else np.nan)
         self.logger.record("train/loss", loss.item())
         self.logger.record("train/explained_variance", explained_var)

@@ -155,10 +155,33 @@ def test_logs_primitive_statistics():
     alpha = [values[f"primitives/alpha_{k}"] for k in range(3)]
     assert abs(sum(usage) - 1) < 1e-6 and abs(sum(alpha) - 1) < 1e-5
     keys = ["primitives/alpha_entropy", "primitives/info_cost_0", "train/l_reg", "train/info_ind_loss"]
-    keys += ["train/reward_share_loss", "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss"]
+    keys += ["train/reward_share_cov", "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss"]  # PPO
     for key in keys:
         assert key in values and np.isfinite(values[key]), key
     assert 0 <= values["primitives/alpha_entropy"] <= np.log(3) + 1e-6
+
+
+def test_a2c_logs_sb3_a2c_keys():
+    """A2C logs what SB3's A2C logs (no PPO-only approx_kl / clip_fraction) plus the primitives' own keys."""
+    import stable_baselines3 as sb3
+
+    ours = _train("a2c", steps=64).logger.name_to_value
+    stock = sb3.A2C("MlpPolicy", "CartPole-v1", n_steps=8, seed=0).learn(64).logger.name_to_value
+    train_keys = {key for key in ours if key.startswith("train/")}
+    stock_keys = {key for key in stock if key.startswith("train/")}
+    assert stock_keys <= train_keys
+    assert "train/approx_kl" not in train_keys and "train/clip_fraction" not in train_keys
+
+
+def test_reward_share_covariance():
+    """The logged reward-share figure is 0 when the reward does not depend on the selection, positive otherwise."""
+    from sb3_primitives.losses import reward_share_covariance
+
+    rewards = th.tensor([1.0, 0.0, 1.0, 0.0])
+    uniform = th.full((4, 2), 0.5)
+    assert reward_share_covariance(uniform, rewards).item() == 0.0
+    aligned = th.tensor([[0.9, 0.1], [0.1, 0.9], [0.9, 0.1], [0.1, 0.9]])  # primitive 0 selected where r = 1
+    assert reward_share_covariance(aligned, rewards).item() == pytest.approx(0.4)
 
 
 def test_samples_are_flat():
