@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/env_speed.py                 # all ids
-    python benchmarks/env_speed.py --steps 20000 --ids Primitives-FourRooms-v0 Primitives-MovingBandits-v0
+    python benchmarks/env_speed.py --steps 20000 --ids Primitives-FourRooms2Goals-v0 Primitives-MovingBandits-v0
 
 Measures ``gym.make(id)`` (with gymnasium's default wrappers: order enforcing, passive checker, time limit) and the
 bare ``env.unwrapped``; action sampling is done beforehand so it is not counted.

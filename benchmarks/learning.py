@@ -135,7 +135,7 @@ HYPERPARAMS: dict[str, dict[str, Any]] = {
         source="rl_zoo3 hyperparams/ppo.yml Pendulum-v1 without gSDE (use_sde, sde_sample_freq: the primitives have none)",
     ),
     "fourrooms-ppo": dict(
-        algo="ppo", env="Primitives-FourRooms-v0", env_kwargs={}, n_envs=8, budget=30_000,
+        algo="ppo", env="Primitives-FourRooms2Goals-v0", env_kwargs={}, n_envs=8, budget=30_000,
         kwargs=dict(n_steps=128, batch_size=256, n_epochs=4, learning_rate=1e-3, ent_coef=0.01),
         policy_kwargs={}, final_episodes=40, checkpoint_episodes=16, eval_envs=8, usage_episodes=8,
         source="tests/test_envs_learning.py FOURROOMS_PPO (stock PPO: ~0.99 success at 25k frames)",
@@ -552,7 +552,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)
-    warnings.filterwarnings("ignore", message=".*is out of date.*")  # Primitives-FourRooms-v0 (v0/v1/v2 differ)
+    warnings.filterwarnings("ignore", message=".*is out of date.*")  # Primitives-FourRooms2Goals-v0 (v0/v1/v2 differ)
 
     variants = {**VARIANTS, **dict(args.variant)}
     data = load_results(args.out)

@@ -52,7 +52,6 @@ def parse(p: argparse.ArgumentParser, smoke_timesteps: int = 128, smoke_episodes
         SMOKE_EPISODE_STEPS = 20
         args.timesteps, args.eval_episodes, args.n_envs = smoke_timesteps, smoke_episodes, min(args.n_envs, 2)
     th.set_num_threads(1)
-    warnings.filterwarnings("ignore", message=".*is out of date.*")  # the paper's v0 / v1 ids are deliberate
     warnings.filterwarnings("ignore", message=".*reward functions were updated.*")  # gymnasium-robotics' Adroit notice
     return args
 
@@ -76,7 +75,7 @@ def make_env(env_id: str, n_envs: int, seed: int) -> VecEnv:
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs(env_id))
 
 
-def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, deterministic: bool = True) -> SuccessResult:
+def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, deterministic: bool = False) -> SuccessResult:
     """Success rate on ``env_id`` (a fresh, seeded env; :func:`sb3_primitives.evaluation.evaluate_success`)."""
     env = make_env(env_id, 1, seed + 10_000)
     try:
@@ -113,7 +112,13 @@ def a2c(env: VecEnv, seed: int, policy_kwargs: dict[str, Any], primitives: bool,
 
 
 def train_and_track(
-    model: BaseAlgorithm, env_id: str, timesteps: int, n_points: int, eval_episodes: int, seed: int, deterministic: bool = True
+    model: BaseAlgorithm,
+    env_id: str,
+    timesteps: int,
+    n_points: int,
+    eval_episodes: int,
+    seed: int,
+    deterministic: bool = False,
 ) -> list[tuple[int, SuccessResult]]:
     """
     Train ``model`` (already on ``env_id``'s training env) for ``timesteps`` frames in ``n_points`` chunks and evaluate

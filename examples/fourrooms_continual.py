@@ -1,7 +1,8 @@
-"""Four-rooms **continual learning** v0 -> v1 -> v2 (paper §4.2, Fig. "Continual Learning Scenario"; appendix E).
+"""Four-rooms **continual learning** 2 -> 4 -> 8 goals (paper §4.2, Fig. "Continual Learning Scenario"; appendix E).
 
-One model is trained on Four-rooms with 2 hidden goals (v0) until its evaluated success rate reaches 100 %, then on 4
-goals (v1) until 100 %, then on 8 goals (v2) until 60 % (the paper's thresholds), each stage within a step budget. The
+One model is trained on Four-rooms with 2 hidden goals (``Primitives-FourRooms2Goals-v0``) until its evaluated
+success rate reaches 100 %, then on 4 goals until 100 %, then on 8 goals until 60 % (the paper's thresholds), each
+stage within a step budget. Success is measured with the policy acting as in training (stochastic). The
 runner (``sb3_primitives.continual.run_continual``) records the frames each stage took and the share of steps each
 primitive acted. It runs two primitives (``sb3_primitives.A2C``) and the flat baseline (stock ``stable_baselines3.A2C``)
 with the paper's A2C hyperparameters. The paper's claim: the primitives need fewer frames, and the gap grows with the

@@ -1,7 +1,7 @@
 """Train a competitive ensemble of information-constrained primitives and print what it learned.
 
 python examples/quickstart.py                      # PrimitivesPPO, 2 primitives, CartPole-v1, 10k steps
-python examples/quickstart.py --algo a2c --env Primitives-FourRooms-v0 --timesteps 100000
+python examples/quickstart.py --algo a2c --env Primitives-FourRooms2Goals-v0 --timesteps 100000
 """
 
 import argparse

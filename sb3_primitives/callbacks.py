@@ -10,18 +10,21 @@ the rollout buffer, per primitive k:
 
 (the same formulas as the algorithm's own ``primitives/*`` keys, which are logged after ``train()``), into
 
-- SB3's logger under the prefix ``usage/`` (``usage/usage_0``, ``usage/alpha_0``, ..., ``usage/alpha_entropy``) and,
-  when a task label is set, also under ``usage/<task>/`` (one TensorBoard curve per task),
 - the JSON-lines file ``primitive_usage.jsonl`` in the log directory, one record per rollout (``phase="train"``) or
   evaluation (``phase="eval"``); the format and its reader, :func:`~sb3_primitives.usage.load_usage`, are in
-  :mod:`sb3_primitives.usage`.
+  :mod:`sb3_primitives.usage`,
+- SB3's logger only for what the algorithm does not log itself (each figure once, under one prefix): per task
+  ``primitives/<task>/usage_0``, ... (one TensorBoard curve per task) and, after an evaluation, ``eval/usage_0``,
+  ``eval/alpha_0``, ``eval/info_cost_0``, ``eval/alpha_entropy`` beside SB3's ``eval/success_rate``. The training
+  statistics of all envs are the algorithm's ``primitives/*``.
 
 Tasks: ``task`` is a label (``callback.task = "v1"`` between ``learn()`` calls, continual learning), or one label per
 environment of the ``VecEnv`` (multi-task training): then one record per task is written, from that task's envs.
 
 Evaluation: given as ``callback_after_eval`` of SB3's ``EvalCallback``, the callback runs
 :func:`~sb3_primitives.usage.evaluate_usage` on the ``EvalCallback``'s env (its own ``n_eval_episodes`` episodes),
-records the same statistics with ``phase="eval"`` and saves the per-step data to ``usage_eval.npz`` for
+records the same statistics with ``phase="eval"`` (in its mode, stochastic for the paper's tasks under
+``sb3-primitives train``) and saves the per-step data to ``usage_eval.npz`` for
 ``sb3-primitives plot``.
 
 The usage functions this module used to define are re-exported here, so ``from sb3_primitives.callbacks import
@@ -41,7 +44,6 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
 from sb3_primitives.usage import (
     EVAL_FILE,
-    LOG_PREFIX,
     USAGE_FILE,
     UsageEvaluation,
     append_usage,
@@ -51,6 +53,11 @@ from sb3_primitives.usage import (
     record_usage,
     usage_statistics,
 )
+
+#: the algorithm's prefix of the training statistics (``on_policy``'s ``primitives/*``); per-task keys go below it
+TRAIN_PREFIX = "primitives"
+#: the prefix of the statistics of an evaluation (beside SB3's ``eval/success_rate``)
+EVAL_PREFIX = "eval"
 
 
 def _logger_writes_files(logger: Logger) -> bool:
@@ -68,7 +75,7 @@ class PrimitiveUsageCallback(BaseCallback):
 
     As ``callback_after_eval`` of SB3's ``EvalCallback``, it also runs :func:`~sb3_primitives.usage.evaluate_usage`
     on the ``EvalCallback``'s env (``n_eval_episodes`` episodes, its ``deterministic`` flag), records the statistics
-    with ``phase="eval"`` under the logger prefix ``eval_usage/`` and saves the per-step data to ``usage_eval.npz``.
+    with ``phase="eval"`` under the logger prefix ``eval/`` and saves the per-step data to ``usage_eval.npz``.
 
     :param log_dir: Folder of ``primitive_usage.jsonl`` (and ``usage_eval.npz``); None: the logger's folder when the
         logger writes files there (``tensorboard_log``, ``configure(folder, ["csv", ...])``), else no file (the
@@ -122,18 +129,33 @@ class PrimitiveUsageCallback(BaseCallback):
             self._warned = True
             print(f"PrimitiveUsageCallback: {type(self.model.policy).__name__} has no primitives, nothing is recorded")
 
-    def _write(self, stats: dict[str, Any], phase: str, task: str | None, prefix: str) -> dict[str, Any]:
+    def _write(self, stats: dict[str, Any], phase: str, task: str | None, prefix: str | None) -> dict[str, Any]:
         record = dict(phase=phase, timesteps=int(self.num_timesteps), task=task, **stats)
         self.records.append(record)
-        record_usage(self.logger, stats, prefix)
-        if task is not None:
-            record_usage(self.logger, stats, f"{prefix}/{task}")
+        if prefix is not None:
+            record_usage(self.logger, stats, prefix)
+        if task is not None and phase == "train":
+            record_usage(self.logger, stats, f"{TRAIN_PREFIX}/{task}")
         path = self.usage_path
         if path is not None:
             append_usage(path, record)
         return record
 
+    def _options_buffer(self) -> Any:
+        """:return: the rollout buffer of an options algorithm (Option-Critic: ``chosen`` and ``redrawn``), or None."""
+        buffer = getattr(self.model, "rollout_buffer", None)
+        if buffer is None or hasattr(buffer, "alphas") or not all(hasattr(buffer, n) for n in ("chosen", "redrawn")):
+            return None
+        return buffer
+
     def _on_rollout_end(self) -> None:
+        options_buffer = self._options_buffer()
+        if options_buffer is not None:  # option usage (usage_k), mean option duration, redraw rate
+            from sb3_primitives.option_critic import option_usage_statistics
+
+            label = self.task if isinstance(self.task, str) else None
+            self._write(option_usage_statistics(options_buffer), "train", label, None)
+            return
         if not self._enabled():
             return
         # _enabled: an on-policy model whose buffer has the per-primitive fields
@@ -148,10 +170,10 @@ class PrimitiveUsageCallback(BaseCallback):
             for label in dict.fromkeys(task):
                 envs = [i for i, t in enumerate(task) if t == label]
                 stats = usage_statistics(alphas[:, envs], chosen[:, envs], costs[:, envs])
-                self._write(stats, "train", label, LOG_PREFIX)
-            self._write(usage_statistics(alphas, chosen, costs), "train", None, LOG_PREFIX)
-        else:
-            self._write(usage_statistics(alphas, chosen, costs), "train", task, LOG_PREFIX)
+                self._write(stats, "train", label, None)
+            self._write(usage_statistics(alphas, chosen, costs), "train", None, None)
+        else:  # the statistics of all envs are the algorithm's own primitives/* keys
+            self._write(usage_statistics(alphas, chosen, costs), "train", task, None)
 
     def _on_step(self) -> bool:
         # Called by EvalCallback after each evaluation when used as its callback_after_eval
@@ -160,7 +182,7 @@ class PrimitiveUsageCallback(BaseCallback):
             evaluation = evaluate_usage(self.model, parent.eval_env, parent.n_eval_episodes, parent.deterministic)
             self.last_evaluation = evaluation
             task = self.task if isinstance(self.task, str) else None
-            self._write(evaluation.statistics(), "eval", task, f"eval_{LOG_PREFIX}")
+            self._write(evaluation.statistics(), "eval", task, EVAL_PREFIX)
             path = self.usage_path
             if path is not None:
                 evaluation.save(os.path.join(os.path.dirname(path), EVAL_FILE))
@@ -170,6 +192,8 @@ class PrimitiveUsageCallback(BaseCallback):
 # PrimitiveUsageCallback, and the names of sb3_primitives.usage that were defined here (their old import path)
 __all__ = [
     "EVAL_FILE",
+    "EVAL_PREFIX",
+    "TRAIN_PREFIX",
     "USAGE_FILE",
     "PrimitiveUsageCallback",
     "UsageEvaluation",

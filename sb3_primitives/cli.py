@@ -1,17 +1,21 @@
 """
-The ``sb3-primitives`` command: ``train`` (``--resume`` to continue a saved model), ``eval`` (and ``plot``, from
-:mod:`sb3_primitives.plots`).
+The ``sb3-primitives`` command: ``train`` (a front over rl-zoo3's training, :mod:`sb3_primitives.zoo`), ``eval`` (the
+paper's success rate, both acting modes) and ``plot`` (from :mod:`sb3_primitives.plots`).
 
-Hyperparameters come from rl-zoo3-style yaml files (``sb3_primitives/hyperparams/<algo>.yml``, one entry per env id;
-see ``hyperparams/README.md``), with ``key=value`` overrides on the command line::
+``train`` has one implementation, rl-zoo3's ``ExperimentManager`` (through
+:class:`~sb3_primitives.zoo.PrimitivesExperimentManager`): the yaml (``sb3_primitives/hyperparams/<algo>.yml``, see
+``hyperparams/README.md``), schedules, ``policy_kwargs`` strings, vec-env choice, ``normalize`` (VecNormalize), log
+interval, numbered run folders (``<log folder>/<algo>/<env>_<N>``), save on Ctrl-C, Optuna. This module only checks
+the command line and the yaml entry first (so that a mistake is one line, not a traceback) and translates its short
+flags and ``key=value`` overrides into rl-zoo3's; every other rl-zoo3 ``train`` option is passed through::
 
-    sb3-primitives train --algo primitives_ppo --env Primitives-FourRooms-v0 --log-dir logs/fr0 n_epochs=10
-    sb3-primitives eval --env Primitives-FourRooms-v0 --model logs/fr0/model.zip --episodes 500 --json
+    sb3-primitives train --algo primitives_ppo --env Primitives-FourRooms2Goals-v0 --log-dir logs n_epochs=10
+    sb3-primitives eval --env Primitives-FourRooms2Goals-v0 --model logs/primitives_ppo/Primitives-FourRooms2Goals-v0_1 --json
 
-Errors a user can fix are one line on stderr and exit code 2: a bad command line, an unknown env id, a missing or
-malformed yaml file, a missing yaml entry, an unknown hyperparameter or one of the wrong type, a bad ``key=value``
-override, a missing model file, a model zip that is not a zip or whose ``data`` / ``policy.pth`` is missing or
-corrupted, a model saved by another algorithm or for other spaces, a ``vecnormalize.pkl`` that cannot be loaded.
+Errors a user can fix are one line on stderr and exit code 2: a bad command line, an unknown env id or algorithm, a
+missing or malformed yaml file, a missing yaml entry, an unknown hyperparameter or one of the wrong type, a bad
+``key=value`` override, a missing model file, a model zip that is not a zip or whose ``data`` / ``policy.pth`` is missing
+or corrupted, a model saved by another algorithm or for other spaces, a ``vecnormalize.pkl`` that cannot be loaded.
 An error raised while training (inside ``learn()``) is not one of them: it keeps its traceback.
 """
 
@@ -40,26 +44,28 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import yaml
 
-from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
 from sb3_primitives.evaluation import evaluate_success
 from sb3_primitives.plots import register_cli as register_plot_cli
 
 if TYPE_CHECKING:
-    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.base_class import BaseAlgorithm
 
-#: algorithm name (``--algo``) -> ``module:class``
-ALGOS: dict[str, str] = {
-    "primitives_ppo": "sb3_primitives.ppo:PrimitivesPPO",
-    "primitives_a2c": "sb3_primitives.a2c:PrimitivesA2C",
-    "ppo": "stable_baselines3:PPO",
-    "a2c": "stable_baselines3:A2C",
-}
-HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
-#: rl-zoo3 keys that are not arguments of the algorithm
-ZOO_KEYS = ("n_envs", "n_timesteps", "policy_kwargs", "env_wrapper", "env_kwargs")
-#: rl-zoo3 keys only the rl-zoo3 launcher (``python -m sb3_primitives.zoo``) handles
-ZOO_ONLY_KEYS = ("normalize", "frame_stack", "callback", "vec_env_wrapper", "monitor_kwargs", "replay_buffer_kwargs")
+#: rl-zoo3 keys that are not arguments of the algorithm (rl-zoo3's ExperimentManager handles them)
+ZOO_KEYS = (
+    "n_envs",
+    "n_timesteps",
+    "policy_kwargs",
+    "env_wrapper",
+    "env_kwargs",
+    "normalize",
+    "frame_stack",
+    "callback",
+    "vec_env_wrapper",
+    "monitor_kwargs",
+    "noise_type",
+    "noise_std",
+)
 #: keys whose value may be a string to evaluate or parse (like rl-zoo3 does)
 STRING_KEYS = ("policy", "policy_kwargs", "env_wrapper", "learning_rate", "clip_range", "clip_range_vf")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
@@ -132,20 +138,33 @@ def _at_least(minimum: int) -> Callable[[str], int]:
 
 
 # --- algorithms, configs, overrides ---------------------------------------------------------------------------------
-def get_algo_class(algo: str) -> type[OnPolicyAlgorithm]:
+def _zoo() -> types.ModuleType:
+    """:return: :mod:`sb3_primitives.zoo` (the algorithm registry and the training path); needs rl-zoo3."""
+    try:
+        return importlib.import_module("sb3_primitives.zoo")
+    except ImportError as error:
+        raise CLIError(f"this command needs rl-zoo3 (pip install 'sb3-primitives[zoo]'): {_short(error)}") from None
+
+
+def algorithms() -> dict[str, type[BaseAlgorithm]]:
+    """:return: every ``--algo``: :data:`sb3_primitives.zoo.ZOO_ALGOS` and rl-zoo3's algorithms (one registry)."""
+    return _zoo().algorithms()
+
+
+def get_algo_class(algo: str) -> type[BaseAlgorithm]:
     """
-    :param algo: One of :data:`ALGOS`
+    :param algo: An algorithm name of :func:`algorithms`
     :return: The algorithm class
     """
-    if algo not in ALGOS:
-        raise CLIError(f"unknown --algo {algo!r}; choose from {', '.join(ALGOS)}")
-    module, name = ALGOS[algo].split(":")
-    return getattr(importlib.import_module(module), name)
+    registry = algorithms()
+    if algo not in registry:
+        raise CLIError(f"unknown --algo {algo!r}; choose from {', '.join(registry)}")
+    return registry[algo]
 
 
 def default_config(algo: str) -> Path:
     """:return: the packaged yaml of ``algo`` (``sb3_primitives/hyperparams/<algo>.yml``)."""
-    return HYPERPARAMS_DIR / f"{algo}.yml"
+    return Path(__file__).resolve().parent / "hyperparams" / f"{algo}.yml"
 
 
 def _read_yaml(path: Path, what: str) -> Any:
@@ -297,7 +316,9 @@ def prepare_hyperparams(
     algo: str, hyperparams: dict[str, Any], sources: dict[str, str] | None = None
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """
-    Turn a yaml entry into the algorithm's keyword arguments and the env settings (as rl-zoo3's ExperimentManager).
+    Check a yaml entry the way the algorithm will read it: ``sb3-primitives train`` runs this before handing the entry
+    to rl-zoo3 (which builds the model), so that a mistake is one line naming the file, the entry and the key.
+    Returns the algorithm's keyword arguments and the env settings (for tests and for building a model by hand).
     Values whose argument is annotated ``bool``, ``int``, ``float``, ``str`` or ``dict`` (or one of them ``| None``)
     are checked against it (with :mod:`sb3_primitives.checks`).
 
@@ -305,7 +326,7 @@ def prepare_hyperparams(
     :param hyperparams: The entry (with overrides applied)
     :param sources: Where each key comes from, for the messages (e.g. ``{"n_steps": "in 'my.yml', entry 'X'"}``)
     :return: ``(algo_kwargs, env_settings)``; ``env_settings`` has ``n_envs``, ``n_timesteps``, ``env_kwargs``,
-        ``wrapper_class``
+        ``wrapper_class`` and rl-zoo3's other keys found in the entry (``normalize``, ``frame_stack``, ...)
     """
     cls = get_algo_class(algo)
     params = dict(hyperparams)
@@ -314,12 +335,7 @@ def prepare_hyperparams(
     def where(key: str) -> str:
         return f"{sources[key]}: " if key in sources else ""
 
-    for key in ZOO_ONLY_KEYS:
-        if key in params:
-            raise CLIError(
-                f"{where(key)}hyperparameter {key!r} is handled by the rl-zoo3 launcher only (python -m sb3_primitives.zoo)"
-            )
-    command_line = {"seed": "--seed", "device": "--device", "verbose": "--verbose", "tensorboard_log": "--log-dir"}
+    command_line = {"seed": "--seed", "device": "--device", "verbose": "--verbose", "tensorboard_log": "-tb"}
     for key, option in command_line.items():
         if key in params:
             raise CLIError(f"{where(key)}{key!r} is set on the command line: use {option}")
@@ -345,6 +361,9 @@ def prepare_hyperparams(
         raise CLIError(f"{where('env_kwargs')}bad env_kwargs {settings['env_kwargs']!r}: must be a mapping")
     if "env_wrapper" in params:
         settings["wrapper_class"] = _wrapper_class(params.pop("env_wrapper"), where("env_wrapper"))
+    for key in ZOO_KEYS:  # rl-zoo3's own keys (normalize, frame_stack, callback, ...): rl-zoo3 reads them
+        if key in params and key != "policy_kwargs":
+            settings[key] = params.pop(key)
     if "policy" in params and not isinstance(params["policy"], str):
         raise CLIError(f"{where('policy')}bad policy {params['policy']!r}: must be a policy name, e.g. MlpPolicy")
     if isinstance(params.get("policy_kwargs"), str):
@@ -438,8 +457,12 @@ def _read_model_zip(path: str | os.PathLike) -> dict[str, Any]:
     return data
 
 
+#: the algorithms :func:`_algo_of` tells apart from a model's data alone
+_DETECTABLE = ("primitives_ppo", "primitives_a2c", "ppo", "a2c")
+
+
 def _algo_of(data: dict[str, Any]) -> str | None:
-    """:return: which of :data:`ALGOS` wrote a model's ``data`` (JSON), or None."""
+    """:return: which of :data:`_DETECTABLE` wrote a model's ``data`` (JSON), or None (another algorithm)."""
     policy_class = data.get("policy_class")
     policy_module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
     primitives = "beta_ind" in data or str(policy_module).startswith("sb3_primitives")
@@ -450,26 +473,82 @@ def _algo_of(data: dict[str, Any]) -> str | None:
     return None
 
 
-def detect_algo(path: str | os.PathLike) -> str | None:
+class _ZooYamlLoader(yaml.SafeLoader):
+    """yaml's safe loader that also reads the ``OrderedDict`` tags of rl-zoo3's ``config.yml`` / ``args.yml`` (as dicts)."""
+
+
+_ZooYamlLoader.add_constructor(
+    "tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+    lambda loader, node: dict(loader.construct_sequence(node.value[0] if node.value else node, deep=True)),
+)
+
+
+def _zoo_file(model_path: str | os.PathLike, env_id: str, name: str) -> dict[str, Any] | None:
+    """:return: rl-zoo3's ``<run>/<env id>/<name>`` (``config.yml``, ``args.yml``) of a model in ``<run>/``, or None."""
+    folder = Path(model_path).resolve().parent
+    for candidate in (folder / env_id / name, folder.parent / env_id / name):
+        if candidate.is_file():
+            try:
+                with open(candidate) as file:
+                    loaded = yaml.load(file, Loader=_ZooYamlLoader)
+            except (yaml.YAMLError, OSError, UnicodeDecodeError, TypeError, ValueError):
+                return None
+            return loaded if isinstance(loaded, dict) else None
+    return None
+
+
+def detect_algo(path: str | os.PathLike, env_id: str | None = None) -> str | None:
     """
-    Tell which of :data:`ALGOS` saved a model zip, from its ``data`` (the zip is checked, see :func:`load_model`).
+    Tell which algorithm saved a model zip: from rl-zoo3's ``args.yml`` of its run (``<run>/<env id>/args.yml``), else
+    from its ``data`` (for :data:`_DETECTABLE`; the zip is checked, see :func:`load_model`).
 
     :param path: The ``.zip``
-    :return: The algorithm name, or None for another algorithm
+    :param env_id: The env id (names rl-zoo3's sub-folder)
+    :return: The algorithm name, or None when it cannot be told
     """
-    return _algo_of(_read_model_zip(path))
+    raw = _read_model_zip(path)
+    args = _zoo_file(path, env_id, "args.yml") if env_id is not None else None
+    if args is not None and isinstance(args.get("algo"), str):
+        return args["algo"]
+    return _algo_of(raw)
 
 
-def load_model(path: str | Path, algo: str | None, env=None, device: str = "auto", train: bool = False, **changes: Any):
+def resolve_model_path(model: str | os.PathLike, env_id: str) -> Path:
+    """
+    :param model: A model ``.zip`` or a run folder (rl-zoo3's ``<run>/<env id>.zip``; else ``model.zip``)
+    :param env_id: The env id
+    :return: The ``.zip``
+    """
+    path = Path(model)
+    if path.is_dir():
+        for candidate in (path / f"{env_id}.zip", path / "model.zip"):
+            if candidate.is_file():
+                return candidate
+        raise CLIError(f"no model in the folder {str(path)!r}: expected {env_id}.zip (rl-zoo3's final model) or model.zip")
+    if not path.is_file():
+        raise CLIError(f"model file {str(model)!r} not found")
+    return path
+
+
+def load_model(
+    path: str | Path,
+    algo: str | None,
+    env=None,
+    device: str = "auto",
+    train: bool = False,
+    env_id: str | None = None,
+    **changes: Any,
+):
     """
     Load a saved model, checking the zip, its algorithm and, with ``env``, its spaces (before loading the weights).
     Every problem with the file is a :class:`CLIError`.
 
     :param path: The ``.zip``
-    :param algo: The expected algorithm, or None to detect it
+    :param algo: The expected algorithm, or None to detect it (:func:`detect_algo`)
     :param env: The env it will run on (checked against the saved spaces)
     :param device: Torch device
     :param train: Attach ``env`` to the model to continue training (any number of envs)
+    :param env_id: The env id (to find rl-zoo3's ``args.yml`` of the run)
     :param changes: Attributes to change on load (SB3's ``load(**kwargs)``, e.g. ``learning_rate``)
     :return: ``(model, algo)``
     """
@@ -477,11 +556,13 @@ def load_model(path: str | Path, algo: str | None, env=None, device: str = "auto
 
     name = repr(str(path))
     raw = _read_model_zip(path)
-    detected = _algo_of(raw)
-    if detected is None:
-        raise CLIError(f"{name} was saved by an algorithm other than {', '.join(ALGOS)}")
-    if algo is not None and algo != detected:
+    detected = detect_algo(path, env_id)
+    if algo is None and detected is None:
+        raise CLIError(f"cannot tell which algorithm saved {name}: pass --algo (one of {', '.join(algorithms())})")
+    if algo is not None and detected is not None and algo != detected and {algo, detected} <= set(_DETECTABLE):
         raise CLIError(f"{name} is a {detected} model, not --algo {algo}")
+    detected = algo or detected
+    assert detected is not None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # SB3 warns (several lines) for each object it cannot deserialize: see below
         try:
@@ -559,177 +640,213 @@ def load_vecnormalize(path: str | os.PathLike, venv: Any) -> Any:
 
 
 def env_settings_beside(model_path: str | os.PathLike, env_id: str) -> dict[str, Any]:
-    """:return: the env settings from the ``config.yml`` saved next to a model (or from a run folder above a checkpoint)."""
+    """
+    :return: the env settings (``env_kwargs``, ``wrapper_class``, ``frame_stack``) of the run that saved a model:
+        rl-zoo3's ``<run>/<env id>/config.yml`` (also for a checkpoint or ``best_model.zip`` in ``<run>/``), or a
+        ``config.yml`` in the model's folder or the one above it (an entry per env id)
+    """
     folder = Path(model_path).resolve().parent
-    for candidate in (folder / "config.yml", folder.parent / "config.yml"):
-        if candidate.is_file():
-            try:
-                with open(candidate) as file:
-                    saved = yaml.safe_load(file)
-            except (yaml.YAMLError, OSError, UnicodeDecodeError):  # e.g. rl-zoo3's own config.yml (python tags): not ours
-                continue
-            entry = saved.get(env_id) if isinstance(saved, dict) else None
-            if isinstance(entry, dict):
-                where = f"in {str(candidate)!r}, entry {env_id!r}: "
-                env_kwargs = entry.get("env_kwargs") or {}
-                if not isinstance(env_kwargs, dict):
-                    raise CLIError(f"{where}bad env_kwargs {env_kwargs!r}: must be a mapping")
-                settings = {"env_kwargs": env_kwargs, "wrapper_class": None}
-                if entry.get("env_wrapper") is not None:
-                    settings["wrapper_class"] = _wrapper_class(entry["env_wrapper"], where)
-                return settings
-    return {"env_kwargs": {}, "wrapper_class": None}
-
-
-def _plain(value: Any) -> Any:
-    """:return: ``value`` with tuples as lists and anything yaml cannot write as its repr (for config.yml)."""
-    if isinstance(value, dict):
-        return {str(key): _plain(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(item) for item in value]
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    return repr(value)
+    entry: Any = _zoo_file(model_path, env_id, "config.yml")
+    where = f"in the config.yml of {str(model_path)!r}: "
+    if entry is None:
+        for candidate in (folder / "config.yml", folder.parent / "config.yml"):
+            if candidate.is_file():
+                try:
+                    with open(candidate) as file:
+                        saved = yaml.load(file, Loader=_ZooYamlLoader)
+                except (yaml.YAMLError, OSError, UnicodeDecodeError, TypeError, ValueError):
+                    continue
+                entry = saved.get(env_id) if isinstance(saved, dict) else None
+                if isinstance(entry, dict):
+                    where = f"in {str(candidate)!r}, entry {env_id!r}: "
+                    break
+    settings: dict[str, Any] = {"env_kwargs": {}, "wrapper_class": None, "frame_stack": None}
+    if isinstance(entry, dict):
+        env_kwargs = entry.get("env_kwargs") or {}
+        if not isinstance(env_kwargs, dict):
+            raise CLIError(f"{where}bad env_kwargs {env_kwargs!r}: must be a mapping")
+        settings["env_kwargs"] = env_kwargs
+        if entry.get("env_wrapper") is not None:
+            settings["wrapper_class"] = _wrapper_class(entry["env_wrapper"], where)
+        if entry.get("frame_stack"):
+            settings["frame_stack"] = _checked(check_int, "frame_stack", entry["frame_stack"], minimum=1, where=where)
+    return settings
 
 
 # --- train -----------------------------------------------------------------------------------------------------
-def _logger_formats() -> list[str]:
-    formats = ["stdout", "csv"]
-    if importlib.util.find_spec("tensorboard") is not None:
-        formats.append("tensorboard")
-    else:
-        print("tensorboard is not installed: logging to csv and stdout only (pip install tensorboard)", file=sys.stderr)
-    return formats
+#: this command's short flags -> rl-zoo3's ``train`` flags (the same options, one implementation)
+TRAIN_ALIASES: dict[str, str] = {
+    "--timesteps": "--n-timesteps",
+    "--log-dir": "--log-folder",
+    "--config": "--conf-file",
+    "--resume": "--trained-agent",
+    "--eval-envs": "--n-eval-envs",
+    "--progress-bar": "--progress",
+}
+_OVERRIDE = re.compile(r"[A-Za-z_]\w*=")
+_NUMBER = re.compile(r"-[0-9.eE+-]+")
 
 
-def _usage_callback(log_dir: Path) -> PrimitiveUsageCallback:
-    """:return: ``PrimitiveUsageCallback(log_dir=...)``: per-rollout usage into the logger and ``primitive_usage.jsonl``."""
-    return PrimitiveUsageCallback(log_dir=str(log_dir))
+def _zoo_params(items: dict[str, Any]) -> list[str]:
+    """:return: rl-zoo3's ``-params key:value`` tokens (rl-zoo3 ``eval``s each value: written as Python literals)."""
+    return [f"{key}:{value!r}" for key, value in items.items()]
 
 
-def run_train(args: argparse.Namespace) -> int:
-    """``sb3-primitives train``: train from the yaml entry, with checkpoints, evaluation and a final model."""
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
-    from stable_baselines3.common.logger import configure
+def zoo_train_argv(args: argparse.Namespace, passthrough: Sequence[str]) -> list[str]:
+    """
+    :param args: The parsed ``sb3-primitives train`` command line
+    :param passthrough: The rl-zoo3 options given as they are
+    :return: The command line of ``python -m sb3_primitives.zoo train`` that does the same
+    """
+    argv = ["train", "--algo", args.algo, "--env", args.env, "--device", args.device, "--num-threads", str(args.num_threads)]
+    if args.seed is not None:
+        argv += ["--seed", str(args.seed)]
+    if args.gym_packages:
+        argv += ["--gym-packages", *args.gym_packages]
+    for flag, zoo_flag in TRAIN_ALIASES.items():
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if isinstance(value, bool):
+            argv += [zoo_flag] if value else []
+        elif value is not None:
+            argv += [zoo_flag, str(value)]
+    if args.config is None and args.algo in _zoo().ZOO_ALGOS:
+        pass  # the zoo launcher adds the packaged yaml (and says so)
+    elif args.config is None and default_config(args.algo).is_file():
+        argv += ["--conf-file", str(default_config(args.algo))]  # the flat baselines' packaged yaml
+    params = dict(parse_overrides(args.overrides))
+    if args.n_envs is not None:
+        params["n_envs"] = args.n_envs
+    tokens = [*(args.hyperparams or []), *_zoo_params(params)]
+    if tokens:
+        argv += ["--hyperparams", *tokens]
+    if args.eval_mode is not None:
+        argv.append(f"--{args.eval_mode}-eval")
+    return [*argv, *passthrough]
 
+
+#: rl-zoo3 ``train`` options that take several values / none (to tell a stray word from an option's value)
+_ZOO_MULTI = ("--env-kwargs", "--eval-env-kwargs", "-tags", "--wandb-tags")
+_ZOO_FLAGS = ("-optimize", "--optimize-hyperparameters", "--no-optim-plots", "-P", "--progress", "-uuid", "--uuid",
+              "--track", "--save-replay-buffer")  # fmt: skip
+
+
+def _check_passthrough(tokens: Sequence[str]) -> None:
+    """A word that is no option's value is a malformed ``key=value`` override: one line, before rl-zoo3 parses."""
+    state = "none"
+    for token in tokens:
+        if token.startswith("-") and not _NUMBER.fullmatch(token):
+            state = "multi" if token in _ZOO_MULTI else "none" if token in _ZOO_FLAGS or "=" in token else "one"
+        elif state == "one":
+            state = "none"
+        elif state != "multi":
+            raise CLIError(f"bad override {token!r}: expected key=value, e.g. learning_rate=3e-4")
+
+
+def _check_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> None:
+    """Check the command line and the yaml entry before rl-zoo3 reads them (one-line errors; nothing is built)."""
+    zoo = _zoo()
+    _check_passthrough(passthrough)
     _import_gym_packages(args.gym_packages)
     check_env_id(args.env)
-    if args.num_threads > 0:
-        import torch as th
-
-        th.set_num_threads(args.num_threads)
+    get_algo_class(args.algo)
+    if args.resume is not None:  # the zip, its algorithm (rl-zoo3 asserts a `.zip` that exists, then loads it)
+        raw = _read_model_zip(args.resume)
+        if not str(args.resume).endswith(".zip"):
+            raise CLIError(f"--resume {args.resume!r}: the model file must end in .zip (rl-zoo3's rule)")
+        detected = detect_algo(args.resume, args.env) or _algo_of(raw)
+        name = repr(str(args.resume))
+        if detected is not None and detected != args.algo and {detected, args.algo} <= set(_DETECTABLE):
+            raise CLIError(f"{name} is a {detected} model, not --algo {args.algo}")
+        if detected is None and args.algo in _DETECTABLE:
+            raise CLIError(f"{name} was saved by an algorithm other than {args.algo}")
     config = Path(args.config) if args.config is not None else default_config(args.algo)
+    if args.config is None and not config.is_file():
+        return  # an rl-zoo3 algorithm with rl-zoo3's own yaml: rl-zoo3 reads and checks it
     hyperparams = load_hyperparams(args.algo, args.env, config)
     overrides = parse_overrides(args.overrides)
-    # where each value comes from, for the messages
     sources = dict.fromkeys(hyperparams, f"in {str(config)!r}, entry {args.env!r}")
     sources.update({key: f"in the override {key}={value!r}" for key, value in overrides.items()})
+    if "policy_kwargs" in overrides and "policy_kwargs" in hyperparams:  # an override updates the yaml's dict
+        overrides["policy_kwargs"] = zoo._merge_policy_kwargs(hyperparams["policy_kwargs"], overrides["policy_kwargs"])
     hyperparams.update(overrides)
     if args.n_envs is not None:
         hyperparams["n_envs"], sources["n_envs"] = args.n_envs, "--n-envs"
     if args.timesteps is not None:
         hyperparams["n_timesteps"], sources["n_timesteps"] = args.timesteps, "--timesteps"
-    kwargs, settings = prepare_hyperparams(args.algo, hyperparams, sources)
+    _, settings = prepare_hyperparams(args.algo, hyperparams, sources)
     if settings["n_timesteps"] is None:
         raise CLIError(f"no n_timesteps for {args.env!r}: set it in the yaml or pass --timesteps")
-    n_timesteps, n_envs = settings["n_timesteps"], settings["n_envs"]
-    log_dir = Path(args.log_dir or f"logs/{args.algo}/{args.env}_{args.seed}")
+    env = make_env(args.env, 1, 0, settings)  # env_kwargs / env_wrapper refused: one line naming them
     try:
-        log_dir.mkdir(parents=True, exist_ok=True)
+        if args.resume is not None:  # every check of the file, and its spaces against the env
+            load_model(args.resume, args.algo, env=env, device="cpu", env_id=args.env)
+    finally:
+        env.close()
+    try:
+        Path(args.log_dir or "logs").mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise CLIError(f"cannot create the log folder {str(log_dir)!r}: {_short(error)}") from None
+        raise CLIError(f"cannot create the log folder {str(args.log_dir)!r}: {_short(error)}") from None
 
-    env = make_env(args.env, n_envs, args.seed, settings)
-    cls = get_algo_class(args.algo)
-    if args.resume is not None:
-        # the saved model keeps its hyperparameters; only the ones overridden on the command line change
-        changes = {key: kwargs[key] for key in overrides if key in kwargs and key != "policy"}
-        model, _ = load_model(args.resume, args.algo, env=env, device=args.device, train=True, **changes)
-    else:
-        try:
-            model = cls(env=env, seed=args.seed, verbose=args.verbose, device=args.device, **kwargs)
-        except (ValueError, TypeError, AssertionError) as error:
-            raise CLIError(f"invalid hyperparameters for {args.algo} on {args.env}: {_short(error)}") from None
-    model.set_logger(configure(str(log_dir), _logger_formats()))
 
-    # the config actually used: a yaml entry that `--config` reads back (plus where it came from)
-    used = _plain(hyperparams)
-    used["n_timesteps"] = n_timesteps
-    source = f"config: {config}" + (f", resumed from {args.resume}" if args.resume else "")
-    with open(log_dir / "config.yml", "w") as file:
-        file.write(f"# sb3-primitives train --algo {args.algo} --env {args.env} --seed {args.seed} ({source})\n")
-        yaml.safe_dump({args.env: used}, file, sort_keys=True)
-
-    save_freq = args.save_freq if args.save_freq is not None else max(n_timesteps // 5, 1)
-    eval_freq = args.eval_freq if args.eval_freq is not None else max(n_timesteps // 10, 1)
-    callbacks: list[Any] = []
-    if save_freq > 0:
-        callbacks.append(
-            CheckpointCallback(max(save_freq // n_envs, 1), str(log_dir / "checkpoints"), name_prefix=args.algo, verbose=1)
-        )
-    eval_env = make_env(args.env, args.eval_envs, args.seed + 10_000, settings) if eval_freq > 0 else None
-    if eval_env is not None:
-        callbacks.append(
-            EvalCallback(
-                eval_env,
-                n_eval_episodes=args.eval_episodes,
-                eval_freq=max(eval_freq // n_envs, 1),
-                log_path=str(log_dir / "eval"),
-                best_model_save_path=str(log_dir / "best_model"),
-                deterministic=True,
-                verbose=1,
-            )
-        )
-    if args.algo.startswith("primitives_"):
-        usage = _usage_callback(log_dir)
-        if usage is not None:
-            callbacks.append(usage)
-    progress_bar = args.progress_bar
-    if progress_bar and (importlib.util.find_spec("tqdm") is None or importlib.util.find_spec("rich") is None):
-        print("tqdm / rich are not installed: no progress bar (pip install tqdm rich)", file=sys.stderr)
-        progress_bar = False
-    # not wrapped: an error while training is not a config error and keeps its traceback
-    model.learn(
-        total_timesteps=n_timesteps,
-        callback=callbacks,
-        progress_bar=progress_bar,
-        reset_num_timesteps=args.resume is None,
-        tb_log_name=args.algo,
-    )
-    model_path = log_dir / "model.zip"
-    model.save(model_path)
-    print(f"saved {model_path} ({model.num_timesteps} timesteps) and {log_dir / 'config.yml'}")
-    env.close()
-    if eval_env is not None:
-        eval_env.close()
+def run_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> int:
+    """``sb3-primitives train``: check, then rl-zoo3's training (:func:`sb3_primitives.zoo.main`)."""
+    _check_train(args, passthrough)
+    argv = zoo_train_argv(args, passthrough)
+    if args.verbose >= 1:
+        print("python -m sb3_primitives.zoo " + " ".join(argv))
+    _zoo().main([*argv, "--verbose", str(args.verbose)])  # not wrapped: an error while training keeps its traceback
     return 0
 
 
 # --- eval ------------------------------------------------------------------------------------------------------
+def _eval_env(args: argparse.Namespace, model_path: Path, seed: int) -> Any:
+    """:return: the evaluation VecEnv of a model: its run's env settings, and its VecNormalize statistics if any."""
+    settings = env_settings_beside(model_path, args.env)
+    env = make_env(args.env, args.n_envs, seed, settings)
+    if settings.get("frame_stack"):
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        env = VecFrameStack(env, settings["frame_stack"])
+    stats = Path(args.vecnormalize) if args.vecnormalize is not None else vecnormalize_beside(model_path, args.env)
+    if stats is not None:
+        env = load_vecnormalize(stats, env)
+    return env, stats
+
+
 def run_eval(args: argparse.Namespace) -> int:
-    """``sb3-primitives eval``: the paper's success rate (N episodes over parallel envs), with a Wilson interval."""
+    """``sb3-primitives eval``: the paper's success rate (N episodes over parallel envs) in both acting modes."""
     _import_gym_packages(args.gym_packages)
     check_env_id(args.env)
     if args.num_threads > 0:
         import torch as th
 
         th.set_num_threads(args.num_threads)
-    if not Path(args.model).is_file():  # said before the envs are made; load_model checks the rest of the file
-        raise CLIError(f"model file {args.model!r} not found")
-    settings = env_settings_beside(args.model, args.env)
-    env = make_env(args.env, args.n_envs, args.seed, settings)
-    stats = Path(args.vecnormalize) if args.vecnormalize is not None else vecnormalize_beside(args.model, args.env)
-    if stats is not None:
-        env = load_vecnormalize(stats, env)
-    model, algo = load_model(args.model, args.algo, env=env, device=args.device)
-    result = evaluate_success(model, env, n_episodes=args.episodes, deterministic=args.deterministic)
+    model_path = resolve_model_path(args.model, args.env)  # said before the envs are made
+    deterministic = args.deterministic
+    if deterministic is None:
+        deterministic = _zoo().deterministic_eval_default(args.env)
+    modes = [deterministic] if args.one_mode else [deterministic, not deterministic]
+    env, stats = _eval_env(args, model_path, args.seed)
+    model, algo = load_model(model_path, args.algo, env=env, device=args.device, env_id=args.env)
+    results = {}
+    for mode in modes:
+        if mode != modes[0]:
+            env.close()
+            env, _ = _eval_env(args, model_path, args.seed)
+        results[mode] = evaluate_success(model, env, n_episodes=args.episodes, deterministic=mode)
     env.close()
     normalized = f", normalized with {stats}" if stats is not None else ""
-    print(f"{algo} on {args.env}, {'deterministic' if args.deterministic else 'stochastic'}, {args.n_envs} envs{normalized}")
-    print(result.summary())
+    print(f"{algo} on {args.env}, {args.n_envs} envs, model {model_path}{normalized}")
+    for mode, result in results.items():
+        main_mode = " (the reported mode)" if mode == deterministic and len(results) > 1 else ""
+        print(f"-- {'deterministic' if mode else 'stochastic'}{main_mode}")
+        print(result.summary())
     if args.json:
-        out = {"env": args.env, "model": str(args.model), "algo": algo, "deterministic": args.deterministic}
-        print(json.dumps({**out, **result.to_dict()}))
+        out = {"env": args.env, "model": str(model_path), "algo": algo, "deterministic": deterministic}
+        out["vecnormalize"] = None if stats is None else str(stats)
+        out.update(results[deterministic].to_dict())
+        out["modes"] = {"deterministic" if mode else "stochastic": result.to_dict() for mode, result in results.items()}
+        print(json.dumps(out))
     return 0
 
 
@@ -759,36 +876,42 @@ def build_parser() -> argparse.ArgumentParser:
     )
     subparsers = parser.add_subparsers(dest="command", required=True)  # sub-parsers are _ArgumentParser too
 
-    train = subparsers.add_parser("train", help="train from an rl-zoo3-style yaml entry")
+    train = subparsers.add_parser(
+        "train",
+        help="train with rl-zoo3 (python -m sb3_primitives.zoo train) from the packaged yaml",
+        description="rl-zoo3's training (ExperimentManager) with this package's algorithms registered. Every option "
+        "of rl-zoo3's train is accepted as it is (e.g. --vec-env subproc, --log-interval 10, -optimize, --save-freq, "
+        "--eval-freq, --eval-episodes, -tb); the flags below are short aliases. Runs go to "
+        "<log-dir>/<algo>/<env>_<N> (N: the next free number).",
+    )
     _common(train)
-    train.add_argument("--algo", required=True, choices=list(ALGOS), help="algorithm")
-    train.add_argument("--config", default=None, help="yaml file (default: the packaged hyperparams/<algo>.yml)")
-    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override n_timesteps (with --resume: more steps)")
-    train.add_argument("--n-envs", type=_at_least(1), default=None, help="override n_envs")
-    train.add_argument("--log-dir", default=None, help="output folder (default logs/<algo>/<env>_<seed>)")
-    train.add_argument(
-        "--resume",
-        default=None,
-        metavar="PATH",
-        help="continue training a saved model / checkpoint (its own hyperparameters, changed by the key=value overrides)",
-    )
-    train.add_argument(
-        "--save-freq", type=_at_least(0), default=None, help="checkpoint every N steps (default n_timesteps/5; 0: off)"
-    )
-    train.add_argument(
-        "--eval-freq", type=_at_least(0), default=None, help="evaluate every N steps (default n_timesteps/10; 0: off)"
-    )
-    train.add_argument("--eval-episodes", type=_at_least(1), default=20, help="episodes per evaluation")
-    train.add_argument("--eval-envs", type=_at_least(1), default=5, help="parallel envs for the evaluation")
-    train.add_argument("--verbose", type=_at_least(0), default=1, help="SB3 verbosity")
-    train.add_argument("--no-progress-bar", dest="progress_bar", action="store_false", help="no progress bar")
-    train.add_argument("overrides", nargs="*", metavar="key=value", help="hyperparameter overrides (Python literals)")
-    train.set_defaults(func=run_train)
+    train.add_argument("--algo", required=True, help="algorithm: this package's (primitives_ppo, ...) or rl-zoo3's")
+    train.add_argument("--config", default=None, help="yaml file (= -conf; default: the packaged hyperparams/<algo>.yml)")
+    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override n_timesteps (= -n)")
+    train.add_argument("--n-envs", type=_at_least(1), default=None, help="override n_envs (= -params n_envs:N)")
+    train.add_argument("--log-dir", default=None, help="root of the run folders (= -f; default logs)")
+    train.add_argument("--resume", default=None, metavar="PATH", help="continue training a saved model .zip (= -i)")
+    train.add_argument("--eval-envs", type=_at_least(1), default=None, help="evaluation envs (= --n-eval-envs)")
+    train.add_argument("--progress-bar", action="store_true", default=False, help="progress bar (= -P)")
+    train.add_argument("--verbose", type=_at_least(0), default=1, help="0: no logger table, no evaluation lines")
+    train.add_argument("-params", "--hyperparams", nargs="+", default=None, help="rl-zoo3's key:value overrides")
+    mode = train.add_mutually_exclusive_group()
+    mode.add_argument(
+        "--stochastic-eval", dest="eval_mode", action="store_const", const="stochastic", default=None,
+        help="evaluation callback samples actions (default for the paper's tasks)",
+    )  # fmt: skip
+    mode.add_argument(
+        "--deterministic-eval", dest="eval_mode", action="store_const", const="deterministic",
+        help="evaluation callback acts deterministically",
+    )  # fmt: skip
+    train.set_defaults(func=run_train, overrides=[], seed=None)  # no --seed: rl-zoo3's random seed (printed, in args.yml)
 
-    evaluate = subparsers.add_parser("eval", help="success rate with a 95%% Wilson interval, episode stats, usage")
+    evaluate = subparsers.add_parser(
+        "eval", help="success rate with a 95%% Wilson interval, episode stats, usage; stochastic and deterministic"
+    )
     _common(evaluate)
-    evaluate.add_argument("--model", required=True, help="saved model (.zip)")
-    evaluate.add_argument("--algo", default=None, choices=list(ALGOS), help="expected algorithm (default: detected)")
+    evaluate.add_argument("--model", required=True, help="saved model (.zip) or a run folder (<run>/<env>.zip)")
+    evaluate.add_argument("--algo", default=None, help="algorithm (default: from the run's args.yml or the model)")
     evaluate.add_argument("--episodes", type=_at_least(1), default=500, help="number of episodes (paper: 500)")
     evaluate.add_argument("--n-envs", type=_at_least(1), default=10, help="parallel envs (paper: 10 processes)")
     evaluate.add_argument(
@@ -799,8 +922,15 @@ def build_parser() -> argparse.ArgumentParser:
         "<env id>/ beside it, rl-zoo3's layout, if there is one)",
     )
     mode = evaluate.add_mutually_exclusive_group()
-    mode.add_argument("--deterministic", dest="deterministic", action="store_true", default=True, help="(default)")
-    mode.add_argument("--stochastic", dest="deterministic", action="store_false", help="sample actions")
+    mode.add_argument(
+        "--deterministic", dest="deterministic", action="store_true", default=None,
+        help="report the deterministic mode (default for tasks not of the paper, as rl-zoo3)",
+    )  # fmt: skip
+    mode.add_argument(
+        "--stochastic", dest="deterministic", action="store_false",
+        help="report the stochastic mode: the policy acting as in training (default for the paper's tasks)",
+    )  # fmt: skip
+    evaluate.add_argument("--one-mode", action="store_true", help="evaluate only the reported mode (default: both)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     evaluate.set_defaults(func=run_eval)
 
@@ -816,13 +946,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     :return: Exit code (2 for an error the user can fix, said in one line on stderr)
     """
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    overrides: list[str] = []
+    if argv[:1] == ["train"]:  # key=value overrides may stand anywhere among rl-zoo3's options
+        overrides = [arg for arg in argv[1:] if _OVERRIDE.match(arg)]
+        argv = [argv[0], *(arg for arg in argv[1:] if not _OVERRIDE.match(arg))]
     try:
-        args = parser.parse_args(argv)
+        args, passthrough = parser.parse_known_args(argv)
+        if passthrough and args.command != "train":
+            parser.parse_args(argv)  # the usage error of an unknown argument
     except SystemExit as exit_:  # --help (0) or a usage error (2, already printed on one line)
         return exit_.code if isinstance(exit_.code, int) else 2
     try:
         with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message=".*is out of date.*")  # gymnasium: v0 ids beside v1 / v2
+            warnings.filterwarnings("ignore", message=".*is out of date.*")  # gymnasium, on the deprecated Four-rooms ids
+            if args.command == "train":
+                args.overrides = overrides
+                return int(args.func(args, passthrough) or 0)
             return int(args.func(args) or 0)
     except CLIError as error:
         print(f"sb3-primitives {args.command}: error: {error}", file=sys.stderr)

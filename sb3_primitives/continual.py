@@ -1,11 +1,11 @@
-"""Continual learning over a sequence of tasks (paper appendix E, the Four-rooms v0 -> v1 -> v2 protocol).
+"""Continual learning over a sequence of tasks (paper appendix E, the Four-rooms 2 -> 4 -> 8 goals protocol).
 
 One model trains on each task in turn until its evaluated success rate reaches the task's threshold (or the task's step
 budget runs out), then moves on to the next task with everything it has learned. The runner records, per stage, the
 frames it took, the success-rate evaluations and the share of steps each primitive acted. The same runner trains the
 flat baseline (a stock ``stable_baselines3.A2C`` / ``PPO``): the paper compares the frames both need per stage.
 
-Paper protocol: thresholds 100 % (v0, 2 goals), 100 % (v1, 4 goals), 60 % (v2, 8 goals), see :func:`four_rooms_stages`.
+Paper protocol: thresholds 100 % (2 goals), 100 % (4 goals), 60 % (8 goals), see :func:`four_rooms_stages`.
 """
 
 from __future__ import annotations
@@ -62,16 +62,16 @@ class Stage:
 
 #: The paper's Four-rooms curriculum (appendix E): 2, 4, 8 goals; thresholds 100 %, 100 %, 60 %.
 FOUR_ROOMS_THRESHOLDS = (
-    ("Primitives-FourRooms-v0", 1.0),
-    ("Primitives-FourRooms-v1", 1.0),
-    ("Primitives-FourRooms-v2", 0.6),
+    ("Primitives-FourRooms2Goals-v0", 1.0),
+    ("Primitives-FourRooms4Goals-v0", 1.0),
+    ("Primitives-FourRooms8Goals-v0", 0.6),
 )
 
 
 def four_rooms_stages(max_timesteps: int | Sequence[int] = 1_000_000) -> list[Stage]:
     """
     :param max_timesteps: Step budget of each stage (one for all, or one per stage)
-    :return: The paper's Four-rooms v0 -> v1 -> v2 stages
+    :return: The paper's Four-rooms stages, 2 -> 4 -> 8 goals
     """
     if isinstance(max_timesteps, (int, np.integer, np.bool_)):  # bools too: check_int refuses them
         budgets = [check_int("max_timesteps", max_timesteps, minimum=1)] * 3
@@ -208,7 +208,7 @@ def run_continual(
     stages: Sequence[Stage],
     eval_freq: int = 10_000,
     n_eval_episodes: int = 100,
-    deterministic: bool = True,
+    deterministic: bool = False,
     seed: int | None = None,
     json_path: str | os.PathLike | None = None,
     evaluate: EvaluateFn | None = None,
@@ -227,7 +227,7 @@ def run_continual(
     :param stages: The tasks, in order
     :param eval_freq: Frames between evaluations
     :param n_eval_episodes: Episodes per evaluation
-    :param deterministic: Evaluate deterministically
+    :param deterministic: Evaluate deterministically (default: the policy acting as in training, the paper's metric)
     :param seed: Seed of the envs (stage i uses ``seed + 1000 * i``); None: unseeded
     :param json_path: If given, write the result there as JSON
     :param evaluate: Evaluation function with the signature of :func:`sb3_primitives.evaluation.evaluate_success`

@@ -3,8 +3,9 @@
 The episodes are run by SB3's :func:`~stable_baselines3.common.evaluation.evaluate_policy`, which splits the
 ``n_episodes`` evenly over the envs of a ``VecEnv`` (each env gets a target count), so the sample is not biased
 towards short episodes. Success is read from ``info["is_success"]`` at the end of an episode, like SB3's
-``EvalCallback``; the acting primitive of every counted step is read from the ensemble's distribution
-(``policy.predict_primitive``) to give the share of steps each primitive acted.
+``EvalCallback``. The policy acts as in training by default (stochastic: the paper's metric); ``deterministic=True``
+is the other mode (``sb3-primitives eval`` reports both). The acting primitive of every counted step is read from
+the ensemble's distribution (``policy.predict_primitive``) to give the share of steps each primitive acted.
 """
 
 from __future__ import annotations
@@ -118,7 +119,8 @@ class _ChosenRecorder:
         self.last_chosen: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
-        actions, self.last_chosen, _ = self.policy.predict_primitive(observation, deterministic=deterministic)
+        # recurrent policies carry their state through evaluate_policy (None for feed-forward ones)
+        actions, self.last_chosen, _, state = self.policy.predict_primitive(observation, deterministic, state, episode_start)
         return actions, state
 
 
@@ -126,7 +128,7 @@ def evaluate_success(
     model: BaseAlgorithm,
     env: gym.Env | VecEnv,
     n_episodes: int = 500,
-    deterministic: bool = True,
+    deterministic: bool = False,
 ) -> SuccessResult:
     """
     Run ``n_episodes`` episodes and measure the success rate (the paper's metric), with a 95% Wilson interval,
@@ -136,7 +138,9 @@ def evaluate_success(
     :param env: The evaluation env (a ``VecEnv`` is used as is; wrap it in ``Monitor`` / ``VecMonitor`` so that
         rewards and lengths are the env's own)
     :param n_episodes: Number of episodes, split evenly over the envs (``>= 1``)
-    :param deterministic: Act deterministically (``z = mu``, ``k = argmax alpha``, mode of ``pi_k``)
+    :param deterministic: Act deterministically (``z = mu``, ``k = argmax alpha``, mode of ``pi_k``). Default False:
+        the paper's success rate is the trained policy acting as in training (sampled noise, selection and action);
+        a deterministic policy can loop forever where the sampled one succeeds (MiniGrid, slippery Four-rooms)
     :return: The result
     """
     n_episodes = check_int("n_episodes", n_episodes, minimum=1)

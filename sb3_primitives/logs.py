@@ -9,8 +9,11 @@ inside a seed folder (or below it) the curve is read from the first source found
 3. ``*monitor.csv`` (SB3's ``Monitor``; success needs ``info_keywords=("is_success",)``): per-episode values against
    cumulated episode lengths, smoothed by a moving average over ``window`` episodes.
 
-Seeds are interpolated on a common grid of frames (the range all seeds cover); the band is the normal 95% interval of
-the mean over seeds (``mean +- 1.96 std / sqrt(n)``).
+Which runs are seeds of one method: the sub-folders of one ``<method>`` folder, except that rl-zoo3's numbered run
+folders (``<log folder>/<algo>/<env>_<N>/``) are grouped by env (``<algo>/<env>``) and, when their saved
+hyperparameters (``<env>_<N>/<env>/config.yml``) differ, by configuration (``<algo>/<env> [config 2]``): two
+unrelated runs are never averaged as seeds. Seeds are interpolated on a common grid of frames (the range all seeds
+cover); the band is the normal 95% interval of the mean over seeds (``mean +- 1.96 std / sqrt(n)``).
 """
 
 from __future__ import annotations
@@ -19,10 +22,12 @@ import csv
 import glob
 import json
 import os
+import re
 from collections.abc import Sequence
 
 import numpy as np
 from stable_baselines3.common.monitor import get_monitor_files
+from stable_baselines3.common.results_plotter import window_func
 
 from sb3_primitives.checks import check_choice, check_int
 
@@ -103,6 +108,47 @@ def is_runs_root(root: str) -> bool:
     return False
 
 
+#: rl-zoo3's run folder name, ``<env id>_<N>``
+_ZOO_RUN = re.compile(r"(.+)_([0-9]+)")
+
+
+def _sub_folders(folder: str) -> list[str]:
+    return [os.path.join(folder, d) for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))]
+
+
+def _zoo_config(run_dir: str, env_id: str) -> str | None:
+    """:return: the text of rl-zoo3's ``<run>/<env id>/config.yml`` (the run's hyperparameters), or None."""
+    path = os.path.join(run_dir, env_id, "config.yml")
+    if not os.path.isfile(path):
+        return None
+    with open(path, encoding="utf-8", errors="replace") as file:
+        return file.read()
+
+
+def group_runs(method: str, run_dirs: Sequence[str]) -> dict[str, list[str]]:
+    """
+    Group the run folders of one method into seeds of the same experiment.
+
+    :param method: The method's label
+    :param run_dirs: Its run folders
+    :return: label -> run folders: ``method`` for plain seed folders; rl-zoo3's ``<env>_<N>`` folders by env
+        (``method/<env>``) and by saved configuration (``method/<env> [config k]`` when they differ)
+    """
+    plain: list[str] = []
+    zoo: dict[str, dict[str | None, list[str]]] = {}  # env id -> config text -> runs
+    for run_dir in run_dirs:
+        match = _ZOO_RUN.fullmatch(os.path.basename(os.path.normpath(run_dir)))
+        if match is None or not os.path.isdir(os.path.join(run_dir, match.group(1))):
+            plain.append(run_dir)
+        else:
+            zoo.setdefault(match.group(1), {}).setdefault(_zoo_config(run_dir, match.group(1)), []).append(run_dir)
+    out: dict[str, list[str]] = {method: plain} if plain else {}
+    for env_id, by_config in zoo.items():
+        for k, dirs in enumerate(by_config.values()):
+            out[f"{method}/{env_id}" + (f" [config {k + 1}]" if len(by_config) > 1 else "")] = dirs
+    return out
+
+
 def load_curve(run_dir: str, metric: str = "success", source: str = "auto", window: int = 20) -> tuple[np.ndarray, np.ndarray]:
     """
     Read one run's learning curve (see the module docstring for the sources and their order).
@@ -144,8 +190,8 @@ def load_curve(run_dir: str, metric: str = "success", source: str = "auto", wind
         if column not in monitor:
             raise ValueError(f"{folder}: monitor.csv has no is_success column (Monitor(info_keywords=('is_success',)))")
         x, y = np.cumsum(monitor["l"]), monitor[column]
-        if len(x) >= window > 1:  # moving average over the last `window` episodes
-            x, y = x[window - 1 :], np.convolve(y, np.ones(window) / window, mode="valid")
+        if len(x) >= window > 1:  # moving average over the last `window` episodes (SB3's results_plotter)
+            x, y = window_func(x, y, window, np.mean)
         return x, y
     raise FileNotFoundError(f"run_dir: no {metric} curve in {run_dir!r} (source={source!r})")
 
@@ -174,17 +220,18 @@ def learning_curves(
         raise FileNotFoundError(f"root: {root!r} is not a folder")
     check_int("n_points", n_points, minimum=2)
     groups: dict[str, list[str]] = {}
-    if methods is None and not is_runs_root(root) and has_curve(root):
+    children = _sub_folders(root)
+    if methods is None and not is_runs_root(root) and any(_ZOO_RUN.fullmatch(os.path.basename(c)) for c in children):
+        groups.update(group_runs(os.path.basename(os.path.normpath(root)), [c for c in children if has_curve(c)]))
+    elif methods is None and not is_runs_root(root) and has_curve(root):
         groups[os.path.basename(os.path.normpath(root))] = [root]  # a single run: one method, one seed
     else:
-        names = sorted(d for d in os.listdir(root) if os.path.isdir(os.path.join(root, d))) if methods is None else methods
+        names = [os.path.basename(c) for c in children] if methods is None else methods
         for method in names:
             folder = os.path.join(root, method)
             if not os.path.isdir(folder):
                 raise FileNotFoundError(f"methods: {method!r} is not a folder of {root!r}")
-            groups[method] = [
-                os.path.join(folder, d) for d in sorted(os.listdir(folder)) if os.path.isdir(os.path.join(folder, d))
-            ]
+            groups.update(group_runs(method, _sub_folders(folder)))
     out = {}
     for method, run_dirs in groups.items():
         curves = []
@@ -212,6 +259,7 @@ __all__ = [
     "CURVE_FILES",
     "METRICS",
     "SOURCES",
+    "group_runs",
     "has_curve",
     "is_runs_root",
     "learning_curves",

@@ -1,27 +1,32 @@
 """Figures of which primitive acts where and when (the paper's figures 2-6), written as PNGs with matplotlib (Agg).
 
-=====================================  ==============================================================  ==============
-function                               shows                                                           paper
-=====================================  ==============================================================  ==============
-:func:`plot_usage_over_training`       usage (or mean alpha) per primitive over training, stacked,     figs. 3, 4
-                                       task boundaries of a continual run marked
-:func:`plot_usage_per_task`            usage per primitive for each task, bars                         fig. 2 (top)
-:func:`plot_spatial_usage`             grid map coloured by the primitive acting in each cell          "spatial
-                                                                                                       decomposition"
-:func:`plot_embedding`                 2-D embedding (PCA; t-SNE with scikit-learn) of states, goals   fig. 6
-                                       and actions, coloured by the acting primitive
-:func:`plot_learning_curves`           success rate (or return) vs frames, mean and 95% band over      figs. 2-5
-                                       seeds, one curve per method
-=====================================  ==============================================================  ==============
+=======================================  ==============================================================  ==============
+function                                 shows                                                           paper
+=======================================  ==============================================================  ==============
+:func:`plot_usage_over_training`         usage (or mean alpha) per primitive over training, stacked,     figs. 3, 4
+                                         task boundaries of a continual run marked
+:func:`plot_usage_per_task`              usage per primitive for each task, bars                         fig. 2 (top)
+:func:`plot_information_over_training`   information cost L_k per primitive and H(alpha) over training   eqs. 1, 2
+:func:`plot_spatial_usage`               grid map coloured by the primitive acting in each cell          "spatial
+                                                                                                         decomposition"
+:func:`plot_embedding`                   2-D embedding (PCA; t-SNE with scikit-learn) of states, goals   fig. 6
+                                         and actions, coloured by the acting primitive
+:func:`plot_learning_curves`             success rate (or return) vs frames, mean and 95% band over      figs. 2-5
+                                         seeds, one curve per method
+=======================================  ==============================================================  ==============
 
 This module only draws. Its inputs are read and summarised elsewhere: the usage records of
 :class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
-:func:`~sb3_primitives.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
+:func:`~sb3_primitives.usage.evaluate  _usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
 the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. The data
 functions that used to live here (``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``,
 ``spatial_usage``, ``task_boundaries``, ``usage_per_task``) are re-exported, so their old import path keeps working.
 
-Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for.
+Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for, from any run
+folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo train``: ``<log folder>/<algo>/<env>_<N>/``; a plain
+rl-zoo3 or SB3 run folder gives the learning curve), and says for each figure it cannot draw why and how to get it.
+The learning curve shows the success rate when the runs report it and the episode return otherwise (``--metric``
+forces one); the curves are read by :mod:`sb3_primitives.logs` and smoothed with SB3's ``results_plotter.window_func``.
 """
 
 from __future__ import annotations
@@ -173,6 +178,70 @@ def plot_usage_per_task(
         ax.set_ylim(0, 1)
     ax.set_title(f"primitive {key.replace('_', ' ')} per task ({phase})")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def information_over_training(source: Records | str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    :param source: Usage records / ``primitive_usage.jsonl`` (its ``phase="train"`` records, all tasks), or a
+        ``progress.csv`` with the algorithm's ``primitives/info_cost_<k>`` and ``primitives/alpha_entropy``
+    :return: frames ``(n,)``, mean information cost per primitive ``(n, K)``, mean ``H(alpha)`` ``(n,)``
+    """
+    if isinstance(source, (str, os.PathLike)) and os.fspath(source).endswith(".csv"):
+        progress = read_progress(os.fspath(source))
+        k = 0
+        while f"primitives/info_cost_{k}" in progress:
+            k += 1
+        if k == 0 or "primitives/alpha_entropy" not in progress:
+            raise ValueError(f"{os.fspath(source)!r} has no primitives/info_cost_<k> / primitives/alpha_entropy columns")
+        costs = np.stack([progress[f"primitives/info_cost_{i}"] for i in range(k)], axis=1)
+        entropy, frames = progress["primitives/alpha_entropy"], progress["time/total_timesteps"]
+        valid = ~np.isnan(entropy)
+        return frames[valid], costs[valid], entropy[valid]
+    records = load_usage(os.fspath(source)) if isinstance(source, (str, os.PathLike)) else source
+    records = [r for r in records if r.get("phase", "train") == "train" and r.get("task") is None] or [
+        r for r in records if r.get("phase", "train") == "train"
+    ]
+    if not records:
+        raise ValueError("no training records (phase='train') to draw the information cost from")
+    frames = np.array([float(r["timesteps"]) for r in records])
+    return frames, np.array([r["info_cost"] for r in records], dtype=float), np.array([r["alpha_entropy"] for r in records])
+
+
+def plot_information_over_training(
+    source: Records | str,
+    path: str,
+    figsize: tuple[float, float] = (9.0, 3.5),
+    dpi: int = 100,
+) -> str:
+    """
+    The information cost ``L_k = KL(p_enc(z_k | s) || N(0, I))`` of each primitive (eq. 1) and the entropy of the
+    selection ``H(alpha)`` (eq. 2; ``log K``: uniform, 0: one primitive always selected) over training.
+
+    :param source: See :func:`information_over_training`
+    :param path: PNG to write
+    :param figsize: Figure size (inches)
+    :param dpi: Dots per inch
+    :return: ``path``
+    """
+    frames, costs, entropy = information_over_training(source)
+    k = costs.shape[1]
+    colors = primitive_colors(k)
+    fig, (ax_cost, ax_entropy) = plt.subplots(1, 2, figsize=figsize)
+    for i in range(k):
+        ax_cost.plot(frames, costs[:, i], color=colors[i], label=f"primitive {i}")
+    ax_cost.set_xlabel("frames")
+    ax_cost.set_ylabel("mean information cost $L_k$ (nats)")
+    ax_cost.set_title("information cost per primitive")
+    ax_cost.legend(fontsize="small")
+    ax_entropy.plot(frames, entropy, color="black")
+    ax_entropy.axhline(np.log(k), color="grey", linestyle="--", linewidth=1, label=r"$\log K$ (uniform $\alpha$)")
+    ax_entropy.set_ylim(-0.02 * max(np.log(k), 1e-3), np.log(k) * 1.05 + 1e-3)
+    ax_entropy.set_xlabel("frames")
+    ax_entropy.set_ylabel(r"mean $H(\alpha)$ (nats)")
+    ax_entropy.set_title("entropy of the selection")
+    ax_entropy.legend(fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
 
@@ -340,7 +409,8 @@ def plot_learning_curves(
     cmap = plt.get_cmap("tab10")
     for i, (method, c) in enumerate(curves.items()):
         color = cmap(i % 10)
-        ax.plot(c["frames"], c["mean"], color=color, label=f"{method} ({int(c['n_seeds'])} seeds)")
+        n_seeds = int(c["n_seeds"])
+        ax.plot(c["frames"], c["mean"], color=color, label=f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''})")
         ax.fill_between(c["frames"], c["low"], c["high"], color=color, alpha=0.25, linewidth=0)
     ax.set_xlabel("frames")
     ax.set_ylabel("success rate" if metric == "success" else "episode return")
@@ -353,32 +423,55 @@ def plot_learning_curves(
 
 
 # --- everything a log folder has data for, and the command line ---------------------------------------------------
+#: how to get each figure's data, for the messages of :func:`plot_log_dir`
+_HOW = {
+    USAGE_FILE: f"train with `sb3-primitives train` (or `python -m sb3_primitives.zoo train`), or add "
+    f"sb3_primitives.callbacks.PrimitiveUsageCallback(log_dir=...) to learn(): it writes {USAGE_FILE}",
+    EVAL_FILE: f"`sb3-primitives train` writes {EVAL_FILE} after training (and at each evaluation); from Python: "
+    "evaluate_usage(model, env).save(...), or PrimitiveUsageCallback as EvalCallback's callback_after_eval",
+    "curve": "train with an EvalCallback (evaluations.npz), SB3's logger (progress.csv) or Monitor (*.monitor.csv); "
+    "`sb3-primitives train` writes all three",
+}
+
+
+def _say(message: str) -> None:
+    print(f"sb3-primitives plot: {message}", file=sys.stderr)
+
+
 def plot_log_dir(
     log_dir: str,
     out_dir: str | None = None,
-    metric: str = "success",
+    metric: str = "auto",
     method: str = "pca",
     dpi: int = 100,
+    verbose: bool = True,
 ) -> list[str]:
     """
-    Write every figure ``log_dir`` has data for: usage over training and per task (``primitive_usage.jsonl``), the
-    spatial map and the embedding (``usage_eval.npz``), learning curves (``ROOT/<method>/<seed>/`` layout, or the
-    folder's own ``evaluations.npz`` / ``progress.csv`` / ``monitor.csv``: a ``sb3-primitives train`` run folder).
+    Write every figure ``log_dir`` has data for: usage over training and per task, and the information cost and
+    H(alpha) over training (``primitive_usage.jsonl``, else the algorithm's keys in ``progress.csv``); usage during
+    evaluation, the spatial map and the embedding (``phase="eval"`` records, ``usage_eval.npz``); learning curves (a
+    run folder of ``sb3-primitives train``, rl-zoo3 or SB3, or a ``ROOT/<method>/<seed>/`` layout; see
+    :mod:`sb3_primitives.logs`). Each figure that cannot be drawn is said on stderr, with how to get its data.
 
     :param log_dir: The folder
     :param out_dir: Where the PNGs go (default: ``log_dir``)
-    :param metric: Learning-curve metric, ``"success"`` or ``"reward"``
+    :param metric: Learning-curve metric: ``"auto"`` (success when the runs report it, else the return),
+        ``"success"`` or ``"reward"``
     :param method: Embedding method, ``"pca"`` or ``"tsne"``
     :param dpi: Dots per inch
+    :param verbose: Say on stderr what is drawn from what, and what cannot be drawn
     :return: The PNGs written
     """
+    check_choice("metric", metric, ("auto", *METRICS))
     if not os.path.isdir(log_dir):
         raise FileNotFoundError(f"log_dir: {log_dir!r} is not a folder")
+    say = _say if verbose else (lambda message: None)
     out_dir = log_dir if out_dir is None else out_dir
     written = []
     usage_file = os.path.join(log_dir, USAGE_FILE)
-    if os.path.isfile(usage_file):
-        records = load_usage(usage_file)
+    progress_file = os.path.join(log_dir, "progress.csv")
+    records = load_usage(usage_file) if os.path.isfile(usage_file) else []
+    if records:
         for phase in PHASES:
             if any(r.get("phase", "train") == phase for r in records):
                 suffix = "" if phase == "train" else "_eval"
@@ -390,30 +483,66 @@ def plot_log_dir(
                 written.append(
                     plot_usage_per_task(records, os.path.join(out_dir, f"usage_per_task{suffix}.png"), phase=phase, dpi=dpi)
                 )
+            elif phase == "eval":
+                say(f"no usage during evaluation: {USAGE_FILE} has no phase='eval' record ({_HOW[EVAL_FILE]})")
+    else:
+        say(f"no usage over training / per task: no {USAGE_FILE} in {log_dir!r} ({_HOW[USAGE_FILE]})")
+    information_source: Records | str | None = records if any(r.get("phase", "train") == "train" for r in records) else None
+    if information_source is None and os.path.isfile(progress_file):
+        information_source = progress_file
+    try:
+        if information_source is None:
+            raise ValueError(f"no {USAGE_FILE} or progress.csv in {log_dir!r} ({_HOW[USAGE_FILE]})")
+        written.append(
+            plot_information_over_training(information_source, os.path.join(out_dir, "information_over_training.png"), dpi=dpi)
+        )
+    except ValueError as error:  # a flat model's progress.csv has no primitives/* columns
+        say(f"no information cost / H(alpha) figure: {error}")
     eval_file = os.path.join(log_dir, EVAL_FILE)
     if os.path.isfile(eval_file):
         evaluation = UsageEvaluation.load(eval_file)
         if evaluation.positions is not None:
             written.append(plot_spatial_usage(evaluation, os.path.join(out_dir, "spatial_usage.png"), dpi=dpi))
+        else:
+            say(f"no spatial map: {EVAL_FILE} has no agent positions (the env is not a grid: MiniGrid, Four-rooms)")
         written.append(plot_embedding(evaluation, os.path.join(out_dir, "embedding.png"), method=method, dpi=dpi))
+    else:
+        say(f"no spatial map / embedding: no {EVAL_FILE} in {log_dir!r} ({_HOW[EVAL_FILE]})")
     if is_runs_root(log_dir) or has_curve(log_dir):
-        try:
-            written.append(plot_learning_curves(log_dir, os.path.join(out_dir, "learning_curves.png"), metric=metric, dpi=dpi))
-        except (FileNotFoundError, ValueError) as error:  # e.g. no success information: the other figures stand
-            print(f"no learning curve: {error}", file=sys.stderr)
+        written.extend(_learning_curve(log_dir, os.path.join(out_dir, "learning_curves.png"), metric, dpi, say))
+    else:
+        say(f"no learning curve: no evaluations.npz, progress.csv or *.monitor.csv in {log_dir!r} ({_HOW['curve']})")
     return written
+
+
+def _learning_curve(log_dir: str, path: str, metric: str, dpi: int, say: Any) -> list[str]:
+    """The learning-curve figure of :func:`plot_log_dir` (``metric="auto"``: success, else the return)."""
+    errors = []
+    for candidate in ("success", "reward") if metric == "auto" else (metric,):
+        try:
+            written = plot_learning_curves(log_dir, path, metric=candidate, dpi=dpi)
+        except (FileNotFoundError, ValueError) as error:
+            errors.append(f"{candidate}: {error}")
+            continue
+        if metric == "auto" and candidate == "reward":
+            say("learning curve: episode return (the runs report no success rate; --metric success to insist)")
+        return [written]
+    hint = " (try --metric reward)" if metric == "success" else ""
+    say(f"no learning curve{hint}: " + "; ".join(errors))
+    return []
 
 
 def _plot_command(args: argparse.Namespace) -> int:
     try:
         written = plot_log_dir(args.log_dir, args.out, metric=args.metric, method=args.embedding, dpi=args.dpi)
     except (FileNotFoundError, ValueError, ImportError) as error:
-        print(f"sb3-primitives plot: error: {error}")
+        print(f"sb3-primitives plot: error: {error}", file=sys.stderr)
         return 2
     if not written:
         print(
-            f"sb3-primitives plot: nothing to plot in {args.log_dir!r} (expected {USAGE_FILE}, {EVAL_FILE} or "
-            "a <method>/<seed>/ layout with evaluations.npz, progress.csv or monitor.csv)"
+            f"sb3-primitives plot: nothing to plot in {args.log_dir!r} (expected a run folder: {USAGE_FILE}, {EVAL_FILE}, "
+            "evaluations.npz, progress.csv or *.monitor.csv, or a <method>/<seed>/ layout of them)",
+            file=sys.stderr,
         )
         return 1
     for path in written:
@@ -434,7 +563,12 @@ def register_cli(subparsers: Any) -> None:
     )
     parser.add_argument("log_dir", help="a run's log folder, or a ROOT/<method>/<seed>/ folder of runs")
     parser.add_argument("--out", default=None, help="folder of the PNGs (default: LOG_DIR)")
-    parser.add_argument("--metric", choices=METRICS, default="success", help="learning-curve metric (default: success)")
+    parser.add_argument(
+        "--metric",
+        choices=("auto", *METRICS),
+        default="auto",
+        help="learning-curve metric (default auto: the success rate when the runs report it, else the episode return)",
+    )
     parser.add_argument("--embedding", choices=EMBEDDING_METHODS, default="pca", help="embedding method (default: pca)")
     parser.add_argument("--dpi", type=int, default=100, help="dots per inch (default: 100)")
     parser.set_defaults(func=_plot_command)
@@ -443,9 +577,11 @@ def register_cli(subparsers: Any) -> None:
 # the drawing functions, and the data functions of sb3_primitives.logs / sb3_primitives.usage that were defined here
 __all__ = [
     "embed_2d",
+    "information_over_training",
     "learning_curves",
     "load_curve",
     "plot_embedding",
+    "plot_information_over_training",
     "plot_learning_curves",
     "plot_log_dir",
     "plot_spatial_usage",

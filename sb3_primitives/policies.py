@@ -529,15 +529,22 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         return self.act(observation, deterministic=deterministic).actions
 
     def predict_primitive(
-        self, observation: np.ndarray | dict[str, np.ndarray], deterministic: bool = False
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        deterministic: bool = False,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any]:
         """
         ``predict`` that also says which primitive acted and with which weights (SB3 2.9.2's ``BasePolicy.predict``
-        line order, through :meth:`act`).
+        line order, through :meth:`act`). The same call serves recurrent policies, which carry a state.
 
         :param observation: The observation (batched, or one observation)
         :param deterministic: As in ``predict``
-        :return: the actions (clipped to a Box), the acting primitive ``(n,)`` and alpha ``(n, K)``
+        :param state: The recurrent state (``predict``'s); None here (a feed-forward policy has none)
+        :param episode_start: Per env, whether an episode starts (recurrent policies reset their state there)
+        :return: the actions (clipped to a Box), the acting primitive ``(n,)``, alpha ``(n, K)`` and the next state
+            (None)
         """
         # Switch to eval mode (this affects batch norm / dropout)
         self.set_training_mode(False)
@@ -553,7 +560,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         # Remove batch dimension if needed
         if not vectorized_env:
             actions = actions.squeeze(axis=0)
-        return actions, chosen, alpha
+        return actions, chosen, alpha, state
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """:return: ``V = sum_k V_k``, ``(B, 1)``."""

@@ -175,9 +175,11 @@ def record_rollout(
     chosen_list, alphas_list, rewards, episodes = [], [], [], []
     obs, _ = env.reset(seed=seed)
     episode = 0
+    state, episode_start = None, True  # a recurrent policy's state, reset at each episode start
     while episode < n_episodes and len(frames) < max_steps:
         frame = cast(np.ndarray, env.render())  # render_mode="rgb_array" (checked above)
-        action, chosen_arr, alphas = policy.predict_primitive(obs, deterministic=deterministic)
+        action, chosen_arr, alphas, state = policy.predict_primitive(obs, deterministic, state, np.array([episode_start]))
+        episode_start = False
         chosen, alpha = int(chosen_arr[0]), alphas[0]
         caption = getattr(env.unwrapped, "mission", None)  # MiniGrid's mission string
         caption = caption if isinstance(caption, str) else None
@@ -194,6 +196,7 @@ def record_rollout(
             episode += 1
             if episode < n_episodes:
                 obs, _ = env.reset()
+                episode_start = True
     # all frames the same size (the render size may not change within an episode, but be safe)
     height, width = max(f.shape[0] for f in frames), max(f.shape[1] for f in frames)
     stacked = np.full((len(frames), height, width, 3), 255, dtype=np.uint8)

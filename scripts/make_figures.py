@@ -2,11 +2,11 @@
 
     python scripts/make_figures.py [--out docs/images] [--runs /tmp/sb3_primitives_figures] [--steps 20000]
 
-1. Four-rooms continual run, ``Primitives-FourRooms-v0 -> v1 -> v2`` (2, 4, then 8 goals), one PPO with K = 4
+1. Four-rooms continual run, ``Primitives-FourRooms2Goals-v0 -> v1 -> v2`` (2, 4, then 8 goals), one PPO with K = 4
    primitives, the task label switched between ``learn()`` calls: usage over training (rollouts, and the
    ``EvalCallback``'s deterministic episodes) and per task (evaluation); then evaluation episodes on v2: the spatial
    map.
-2. Learning curves on ``Primitives-FourRooms-v0``: primitives (K = 4) against flat SB3 PPO, 3 seeds each, read from
+2. Learning curves on ``Primitives-FourRooms2Goals-v0``: primitives (K = 4) against flat SB3 PPO, 3 seeds each, read from
    ``Monitor`` files laid out as ``RUNS/curves/<method>/<seed>/``.
 3. MiniGrid Pickup ("go fetch a yellow box"): a short run, its spatial map, the embeddings (goals: the mission
    tokens) and a GIF of one episode with the acting primitive and alpha. It uses ``MultiInputPolicy``'s default
@@ -67,7 +67,7 @@ def four_rooms_continual(out: str, runs: str, steps: int, seed: int) -> None:
     # evaluation episodes are deterministic: the most informed primitive (argmax alpha) acts
     plot_usage_over_training(log_dir, os.path.join(out, "usage_over_training_eval.png"), phase="eval")
     plot_usage_per_task(log_dir, os.path.join(out, "usage_per_task.png"), phase="eval", last=2)
-    result = evaluate_usage(model, make_vec_env("Primitives-FourRooms-v2", n_envs=4, seed=seed + 200), n_episodes=40)
+    result = evaluate_usage(model, make_vec_env("Primitives-FourRooms8Goals-v0", n_envs=4, seed=seed + 200), n_episodes=40)
     result.save(os.path.join(log_dir, "usage_eval.npz"))
     plot_spatial_usage(result, os.path.join(out, "spatial_usage_fourrooms.png"))
     # (no embedding here: one-hot states embed poorly with PCA; the MiniGrid one is drawn below)
@@ -79,7 +79,7 @@ def learning_curves(out: str, runs: str, steps: int, seeds: int) -> None:
         for method in ("primitives", "ppo"):
             monitor_dir = os.path.join(root, method, str(seed))
             env = make_vec_env(
-                "Primitives-FourRooms-v0",
+                "Primitives-FourRooms2Goals-v0",
                 n_envs=4,
                 seed=seed,
                 monitor_dir=monitor_dir,

@@ -18,7 +18,7 @@ def _one_thread():
     th.set_num_threads(threads)
 
 
-USAGE_ENV_ID = "Primitives-FourRooms-v1"
+USAGE_ENV_ID = "Primitives-FourRooms4Goals-v0"
 USAGE_K = 3
 USAGE_N_ENVS, USAGE_N_STEPS = 2, 32
 

@@ -17,7 +17,7 @@ import sb3_primitives.usage
 from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.usage import EVAL_FILE, USAGE_FILE, UsageEvaluation, load_usage
 
-ENV_ID = "Primitives-FourRooms-v1"
+ENV_ID = "Primitives-FourRooms4Goals-v0"
 K = 3
 N_ENVS, N_STEPS = 2, 32
 
@@ -51,7 +51,6 @@ def expected_stats(alphas, chosen, costs):
     return usage, alphas.mean((0, 1)), costs.mean((0, 1)), entropy
 
 
-
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory, make_usage_model):
     th.set_num_threads(1)
@@ -83,22 +82,24 @@ def test_records_equal_rollout_buffer(trained):
 
 
 def test_logger_keys_equal_algorithm_keys(trained):
+    """Each figure once: the callback logs no copy of the algorithm's primitives/* keys, only the per-task ones."""
     _, log_dir, _, capture = trained
     with open(os.path.join(log_dir, "progress.csv"), newline="") as file:
         rows = list(csv.DictReader(file))
     assert len(rows) == len(capture.rollouts)
+    assert not [key for key in rows[0] if key.startswith("usage/")]  # the old duplicate prefix is gone
     for i, (row, rollout) in enumerate(zip(rows, capture.rollouts, strict=True)):
         usage_k, _, cost_k, entropy = expected_stats(rollout["alphas"], rollout["chosen"], rollout["info_costs"])
         assert int(row["time/total_timesteps"]) == rollout["timesteps"]
         for k in range(K):
-            # ours and per task: dumped with the rollout's own row
-            assert float(row[f"usage/usage_{k}"]) == pytest.approx(usage_k[k])
-            assert float(row[f"usage/v1/usage_{k}"]) == pytest.approx(usage_k[k])
-            assert float(row[f"usage/info_cost_{k}"]) == pytest.approx(cost_k[k], rel=1e-5)
+            # per task (the callback's): dumped with the rollout's own row
+            assert float(row[f"primitives/v1/usage_{k}"]) == pytest.approx(usage_k[k])
+            assert float(row[f"primitives/v1/info_cost_{k}"]) == pytest.approx(cost_k[k], rel=1e-5)
             # the algorithm's own key is recorded in train(), after SB3 dumped the row: it lands one row later
             if i + 1 < len(rows):
                 assert float(rows[i + 1][f"primitives/usage_{k}"]) == pytest.approx(usage_k[k])
-        assert float(row["usage/alpha_entropy"]) == pytest.approx(entropy, rel=1e-6)
+                assert float(rows[i + 1][f"primitives/info_cost_{k}"]) == pytest.approx(cost_k[k], rel=1e-5)
+        assert float(row["primitives/v1/alpha_entropy"]) == pytest.approx(entropy, rel=1e-6)
     assert rows[0]["primitives/usage_0"] == ""
 
 

@@ -1,19 +1,21 @@
 """The ``sb3-primitives`` command: train -> eval on a discrete and a continuous task, resume, and its error lines."""
 
+import csv
 import importlib.util
 import json
 import os
 import pickle
 import shutil
+import signal
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch as th
-import yaml
 from stable_baselines3 import PPO as FlatPPO
 from stable_baselines3 import SAC
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -40,56 +42,162 @@ def last_json(stdout: str) -> dict:
     return json.loads(stdout.strip().splitlines()[-1])
 
 
+FR = "Primitives-FourRooms2Goals-v0"
+#: a short PPO run on Four-rooms (2 envs, 64-step rollouts)
+SMALL_PPO = ["--n-envs", "2", "--num-threads", "1", "n_steps=64", "batch_size=64", "n_epochs=2"]
+
+
+def run_folder(root: Path, algo: str, env_id: str, n: int = 1) -> Path:
+    """rl-zoo3's numbered run folder ``<root>/<algo>/<env>_<n>``."""
+    return root / algo / f"{env_id}_{n}"
+
+
 def test_train_eval_resume_discrete(tmp_path):
-    log_dir = tmp_path / "fr0"
     train = run_cli(
-        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--seed", "1", "--timesteps", "512",
-        "--n-envs", "2", "--log-dir", str(log_dir), "--save-freq", "256", "--eval-freq", "256", "--eval-episodes", "1",
-        "--num-threads", "1", "n_steps=64", "batch_size=64", "n_epochs=2", "beta_ind=0.009",
+        "train", "--algo", "primitives_ppo", "--env", FR, "--seed", "1", "--timesteps", "512", "--log-dir", str(tmp_path),
+        "--save-freq", "256", "--eval-freq", "256", "--eval-episodes", "2", *SMALL_PPO, "beta_ind=0.009",
+        "policy_kwargs=dict(n_primitives=3)",
     )  # fmt: skip
-    assert train.returncode == 0, train.stderr
-    if importlib.util.find_spec("rich") is not None and importlib.util.find_spec("tqdm") is not None:
-        assert "━" in train.stdout + train.stderr  # SB3's (rich) progress bar
-    if importlib.util.find_spec("tensorboard") is None:  # the csv / stdout fallback, said once
-        assert train.stderr.count("tensorboard is not installed: logging to csv and stdout only") == 1
-    else:
-        assert list(log_dir.glob("events.out.tfevents.*"))
-    assert (log_dir / "model.zip").is_file()
-    assert saved_num_timesteps(log_dir / "model.zip") == 512
-    assert (log_dir / "checkpoints" / "primitives_ppo_256_steps.zip").is_file()
-    assert (log_dir / "eval" / "evaluations.npz").is_file()  # EvalCallback ran
-    assert (log_dir / "progress.csv").is_file()
-    # the config actually used, beside the model, readable as a --config
-    used = yaml.safe_load((log_dir / "config.yml").read_text())["Primitives-FourRooms-v0"]
-    assert used["beta_ind"] == 0.009 and used["n_steps"] == 64 and used["n_envs"] == 2 and used["n_timesteps"] == 512
-    assert "train/info_ind_loss" in (log_dir / "progress.csv").read_text().splitlines()[0]  # the logger's csv
+    assert train.returncode == 0, train.stderr[-3000:]
+    run = run_folder(tmp_path, "primitives_ppo", FR)
+    model_path = run / f"{FR}.zip"
+    assert saved_num_timesteps(model_path) == 512
+    assert (run / "rl_model_256_steps.zip").is_file()  # rl-zoo3's CheckpointCallback
+    assert (run / "evaluations.npz").is_file() and (run / "best_model.zip").is_file()  # its EvalCallback
+    with np.load(run / "evaluations.npz") as evaluations:
+        assert evaluations["successes"].shape == (2, 2)  # is_success read by SB3's EvalCallback
+    # the logger's csv in the run folder, the algorithm's keys once (no usage/* copy of primitives/*)
+    header = (run / "progress.csv").read_text().splitlines()[0].split(",")
+    assert {"train/info_ind_loss", "primitives/usage_0", "eval/success_rate", "eval/usage_0"} <= set(header)
+    assert not [key for key in header if key.startswith("usage/")]
+    # the evaluation usage data for `plot`: per evaluation and for the final model
+    assert (run / "usage_eval.npz").is_file()
+    phases = [json.loads(line)["phase"] for line in (run / "primitive_usage.jsonl").read_text().splitlines()]
+    assert phases.count("eval") == 3 and "train" in phases  # 2 evaluations + the final one
+    assert list(run.glob("*.monitor.csv")) and "is_success" in next(run.glob("*.monitor.csv")).read_text().splitlines()[1]
+    # the config rl-zoo3 saved; the policy_kwargs override updated the yaml's (net_arch kept)
+    loaded = PPO.load(model_path, device="cpu")
+    assert loaded.policy.n_primitives == 3 and loaded.policy.net_arch == [128] and loaded.beta_ind == 0.009
+    assert (run / FR / "config.yml").is_file() and (run / FR / "args.yml").is_file()
 
     evaluation = run_cli(
-        "eval", "--env", "Primitives-FourRooms-v0", "--model", str(log_dir / "model.zip"), "--episodes", "4",
-        "--n-envs", "3", "--json", "--num-threads", "1",
+        "eval", "--env", FR, "--model", str(run), "--episodes", "4", "--n-envs", "2", "--json", "--num-threads", "1",
     )  # fmt: skip
     assert evaluation.returncode == 0, evaluation.stderr
     assert "success rate:" in evaluation.stdout and "95% Wilson CI" in evaluation.stdout
     result = last_json(evaluation.stdout)
-    assert result["algo"] == "primitives_ppo" and result["deterministic"] is True
-    assert result["n_episodes"] == 4 and result["n_success_reported"] == 4
-    assert 0.0 <= result["ci_low"] <= result["success_rate"] <= result["ci_high"] <= 1.0
-    assert 1 <= result["mean_length"] <= 300
-    assert len(result["usage"]) == 2 and sum(result["usage"]) == pytest.approx(1.0)
+    assert result["model"] == str(model_path) and result["algo"] == "primitives_ppo"  # the run folder's final model
+    assert result["deterministic"] is False  # the paper's task: stochastic is the reported mode
+    assert set(result["modes"]) == {"stochastic", "deterministic"}  # and both are in the JSON
+    assert result["success_rate"] == result["modes"]["stochastic"]["success_rate"]
+    for mode in result["modes"].values():
+        assert mode["n_episodes"] == 4 and mode["n_success_reported"] == 4
+        assert 0.0 <= mode["ci_low"] <= mode["success_rate"] <= mode["ci_high"] <= 1.0
+        assert len(mode["usage"]) == 3 and sum(mode["usage"]) == pytest.approx(1.0)
 
-    # resume from the checkpoint (with another number of envs): the step counter continues (reset_num_timesteps=False)
+    # resume from the checkpoint (rl-zoo3's -i): the yaml's hyperparameters and the overrides apply to the loaded model
     resumed = run_cli(
-        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "--timesteps", "256", "--n-envs", "4",
-        "--log-dir", str(tmp_path / "resumed"), "--resume", str(log_dir / "checkpoints" / "primitives_ppo_256_steps.zip"),
-        "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "--num-threads", "1", "n_steps=64", "batch_size=64",
-        "ent_coef=0.05",
+        "train", "--algo", "primitives_ppo", "--env", FR, "--timesteps", "128", "--log-dir", str(tmp_path),
+        "--resume", str(run / "rl_model_256_steps.zip"), "--eval-freq", "-1", *SMALL_PPO, "ent_coef=0.05",
     )  # fmt: skip
-    assert resumed.returncode == 0, resumed.stderr
-    assert saved_num_timesteps(tmp_path / "resumed" / "model.zip") == 512
-    with zipfile.ZipFile(tmp_path / "resumed" / "model.zip") as archive:
-        data = json.loads(archive.read("data"))
-    assert data["ent_coef"] == 0.05 and data["beta_ind"] == 0.009  # the override applies, the checkpoint's values stay
-    assert "resumed from" in (tmp_path / "resumed" / "config.yml").read_text()
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    data = json.loads(zipfile.ZipFile(run_folder(tmp_path, "primitives_ppo", FR, 2) / f"{FR}.zip").read("data"))
+    assert data["ent_coef"] == 0.05 and data["policy_kwargs"].get("n_primitives", None) in (None, 3)
+
+
+def test_second_run_gets_a_new_folder_and_verbose_0_prints_no_table(tmp_path, capsys):
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--seed", "0", "--timesteps", "128", "--log-dir",
+            str(tmp_path), "--eval-freq", "64", "--eval-episodes", "1", "--n-envs", "2", "n_steps=32", "batch_size=64",
+            "--log-interval", "1"]  # fmt: skip
+    assert main([*argv, "--verbose", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "total_timesteps" not in out and "| time/" not in out and "Eval num_timesteps" not in out  # no logger table
+    first = run_folder(tmp_path, "ppo", "CartPole-v1")
+    from sb3_primitives.cli import _zoo_file
+
+    saved_args = _zoo_file(first / "CartPole-v1.zip", "CartPole-v1", "args.yml")  # rl-zoo3's record of the command line
+    assert saved_args is not None and saved_args["seed"] == 0 and saved_args["n_timesteps"] == 128
+    assert saved_args["log_interval"] == 1 and saved_args["verbose"] == 0
+    before = {path.name: path.read_bytes() for path in first.iterdir() if path.is_file()}
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "total_timesteps" in out and "Eval num_timesteps" in out  # verbose 1: the tables and the evaluation lines
+    second = run_folder(tmp_path, "ppo", "CartPole-v1", 2)
+    assert (second / "CartPole-v1.zip").is_file() and (second / "progress.csv").is_file()
+    assert {path.name: path.read_bytes() for path in first.iterdir() if path.is_file()} == before  # first run untouched
+    with open(second / "progress.csv", newline="") as file:
+        rows = list(csv.DictReader(file))
+    assert [row["time/iterations"] for row in rows if row["time/iterations"]] == ["1", "2"]  # --log-interval 1
+    assert FlatPPO.load(second / "CartPole-v1.zip", device="cpu").num_timesteps == 128
+
+
+def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
+    command = [sys.executable, "-m", "sb3_primitives", "train", "--algo", "primitives_ppo", "--env", FR, "--seed", "0",
+               "--timesteps", "10000000", "--log-dir", str(tmp_path), "--eval-freq", "-1", "--eval-episodes", "1",
+               "--log-interval", "1", *SMALL_PPO]  # fmt: skip
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    progress = run_folder(tmp_path, "primitives_ppo", FR) / "progress.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (progress.is_file() and len(progress.read_text().splitlines()) > 2):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 0, stderr[-3000:]
+    model = PPO.load(run_folder(tmp_path, "primitives_ppo", FR) / f"{FR}.zip", device="cpu")
+    assert 0 < model.num_timesteps < 10_000_000
+    assert (run_folder(tmp_path, "primitives_ppo", FR) / "usage_eval.npz").is_file()  # written after the interruption
+
+
+@pytest.mark.parametrize("flag, deterministic", [(None, False), ("--deterministic-eval", True), ("--stochastic-eval", False)])
+def test_stochastic_is_the_default_evaluation_mode_of_the_paper_tasks(tmp_path, monkeypatch, flag, deterministic):
+    from sb3_primitives import callbacks, zoo
+
+    for env_id in zoo.PAPER_TASKS:
+        assert zoo.deterministic_eval_default(env_id) is False
+    assert zoo.deterministic_eval_default("CartPole-v1") is True  # elsewhere rl-zoo3's rule
+    modes = []
+    original = callbacks.evaluate_usage
+
+    def recording(model, env, n_episodes, mode):
+        modes.append(mode)
+        return original(model, env, n_episodes, mode)
+
+    monkeypatch.setattr(callbacks, "evaluate_usage", recording)  # the evaluation callback's usage recorder
+    argv = ["train", "--algo", "primitives_ppo", "--env", FR, "--timesteps", "128", "--log-dir", str(tmp_path),
+            "--eval-freq", "128", "--eval-episodes", "1", "--verbose", "0", *SMALL_PPO, *([flag] if flag else [])]  # fmt: skip
+    assert main(argv) == 0
+    assert modes == [deterministic]
+
+
+def test_eval_with_vecnormalize_uses_the_saved_statistics(tmp_path, monkeypatch, capsys):
+    """normalize: True in the yaml (rl-zoo3's VecNormalize); eval loads <run>/<env>/vecnormalize.pkl, frozen."""
+    argv = ["train", "--algo", "primitives_ppo", "--env", "CartPole-v1", "--timesteps", "128", "--log-dir", str(tmp_path),
+            "--eval-freq", "-1", "--eval-episodes", "1", "--verbose", "0", "--n-envs", "2", "n_steps=32",
+            "batch_size=64", "normalize=True"]  # fmt: skip
+    assert main(argv) == 0
+    run = run_folder(tmp_path, "primitives_ppo", "CartPole-v1")
+    venv = DummyVecEnv([lambda: __import__("gymnasium").make("CartPole-v1")])
+    saved = VecNormalize.load(str(run / "CartPole-v1" / "vecnormalize.pkl"), venv)
+    assert saved.obs_rms.count > 100  # statistics of the training run
+    from sb3_primitives import cli
+
+    seen = []
+    original = cli.evaluate_success
+
+    def recording(model, env, n_episodes, deterministic):
+        seen.append(env)
+        return original(model, env, n_episodes=n_episodes, deterministic=deterministic)
+
+    monkeypatch.setattr(cli, "evaluate_success", recording)
+    capsys.readouterr()
+    assert main(["eval", "--env", "CartPole-v1", "--model", str(run), "--episodes", "2", "--n-envs", "1", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert last_json(out)["vecnormalize"] == str(run / "CartPole-v1" / "vecnormalize.pkl")
+    assert len(seen) == 2  # both modes
+    for env in seen:
+        assert isinstance(env, VecNormalize) and not env.training and not env.norm_reward
+        np.testing.assert_allclose(env.obs_rms.mean, saved.obs_rms.mean)
+        np.testing.assert_allclose(env.obs_rms.var, saved.obs_rms.var)
 
 
 def console_script() -> list[str]:
@@ -99,22 +207,21 @@ def console_script() -> list[str]:
 
 
 def test_train_eval_continuous(tmp_path):
-    log_dir = tmp_path / "pendulum"
     common = dict(capture_output=True, text=True, env=ENV, timeout=240, check=False)
     train = subprocess.run(
         [*console_script(), "train", "--algo", "primitives_a2c", "--env", "Pendulum-v1", "--timesteps", "400",
-         "--n-envs", "2", "--log-dir", str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar",
-         "--num-threads", "1", "policy_kwargs=dict(n_primitives=3, net_arch=[16])", "learning_rate=lin_1e-3"],
+         "--n-envs", "2", "--log-dir", str(tmp_path), "--eval-freq", "-1", "--num-threads", "1",
+         "policy_kwargs=dict(n_primitives=3, net_arch=[16])", "learning_rate=lin_1e-3"],
         **common,
     )  # fmt: skip
-    assert train.returncode == 0, train.stderr
+    assert train.returncode == 0, train.stderr[-3000:]
     evaluation = run_cli(
-        "eval", "--env", "Pendulum-v1", "--model", str(log_dir / "model.zip"), "--algo", "primitives_a2c",
-        "--episodes", "2", "--n-envs", "2", "--stochastic", "--json", "--num-threads", "1",
+        "eval", "--env", "Pendulum-v1", "--model", str(run_folder(tmp_path, "primitives_a2c", "Pendulum-v1")),
+        "--episodes", "2", "--n-envs", "2", "--stochastic", "--one-mode", "--json", "--num-threads", "1",
     )  # fmt: skip
     assert evaluation.returncode == 0, evaluation.stderr
     result = last_json(evaluation.stdout)
-    assert result["deterministic"] is False and result["n_episodes"] == 2
+    assert result["deterministic"] is False and result["n_episodes"] == 2 and list(result["modes"]) == ["stochastic"]
     assert result["mean_length"] == 200  # Pendulum's time limit
     assert result["success_rate"] is None  # Pendulum reports no is_success
     assert "n/a" in evaluation.stdout
@@ -123,15 +230,16 @@ def test_train_eval_continuous(tmp_path):
 
 def test_flat_baseline_through_the_same_path(tmp_path, capsys):
     argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "256", "--n-envs", "2", "--log-dir",
-            str(tmp_path), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=64",
-            "batch_size=64"]  # fmt: skip
+            str(tmp_path), "--eval-freq", "-1", "n_steps=64", "batch_size=64"]  # fmt: skip
     assert main(argv) == 0
-    assert FlatPPO.load(tmp_path / "model.zip", device="cpu").num_timesteps == 256
+    model_path = run_folder(tmp_path, "ppo", "CartPole-v1") / "CartPole-v1.zip"
+    assert FlatPPO.load(model_path, device="cpu").num_timesteps == 256
     capsys.readouterr()
-    assert main(["eval", "--env", "CartPole-v1", "--model", str(tmp_path / "model.zip"), "--episodes", "3", "--json"]) == 0
+    assert main(["eval", "--env", "CartPole-v1", "--model", str(model_path), "--episodes", "3", "--json"]) == 0
     out = capsys.readouterr().out
     result = last_json(out)
     assert result["algo"] == "ppo" and result["usage"] is None and result["n_episodes"] == 3
+    assert result["deterministic"] is True  # not a paper task: rl-zoo3's rule
     assert "primitive usage" not in out
 
 
@@ -139,7 +247,7 @@ def test_flat_baseline_through_the_same_path(tmp_path, capsys):
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory):
     folder = tmp_path_factory.mktemp("models")
-    PPO("MlpPolicy", "Primitives-FourRooms-v0", n_steps=8, batch_size=8, device="cpu").save(folder / "primitives.zip")
+    PPO("MlpPolicy", FR, n_steps=8, batch_size=8, device="cpu").save(folder / "primitives.zip")
     FlatPPO("MlpPolicy", "CartPole-v1", n_steps=8, batch_size=8, device="cpu").save(folder / "flat.zip")
     (folder / "not_a_model.zip").write_text("hello")
     return folder
@@ -172,7 +280,7 @@ def test_error_missing_yaml_entry(capsys, tmp_path):
 def test_error_model_of_another_algorithm(capsys, saved_models):
     argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "flat.zip"), "--algo", "primitives_ppo"]
     check_error(capsys, argv, "is a ppo model, not --algo primitives_ppo")
-    argv = ["eval", "--env", "Primitives-FourRooms-v0", "--model", str(saved_models / "primitives.zip"), "--algo", "a2c"]
+    argv = ["eval", "--env", FR, "--model", str(saved_models / "primitives.zip"), "--algo", "a2c"]
     check_error(capsys, argv, "is a primitives_ppo model, not --algo a2c")
     argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "not_a_model.zip")]
     check_error(capsys, argv, "is not a Stable-Baselines3 model zip")
@@ -181,7 +289,7 @@ def test_error_model_of_another_algorithm(capsys, saved_models):
         "--algo",
         "primitives_a2c",
         "--env",
-        "Primitives-FourRooms-v0",
+        FR,
         "--resume",
         str(saved_models / "primitives.zip"),
     ]
@@ -211,8 +319,6 @@ def test_error_observation_space_mismatch(capsys, saved_models):
         ("target_kl='0.1'", "target_kl must be None or a finite number, got '0.1'"),
         ("learning_rate=lin_1e999", "bad learning_rate 'lin_1e999'"),
         ("policy=3", "bad policy 3"),
-        ("normalize=True", "handled by the rl-zoo3 launcher only"),
-        ("n_steps=-4", "invalid hyperparameters for ppo on CartPole-v1"),
         ("seed=3", "'seed' is set on the command line: use --seed"),
     ],
 )
@@ -279,12 +385,13 @@ def broken_models(saved_models):
         ("data_not_json", "is corrupted: its 'data' is not JSON"),
         ("data_a_list", "is corrupted: its 'data' is not a JSON object"),
         ("bad_pickled_space", "is corrupted: the objects in its 'data' cannot be read"),
-        ("sac", "was saved by an algorithm other than primitives_ppo, primitives_a2c, ppo, a2c"),
+        ("sac", "was saved by an algorithm other than ppo"),
     ],
 )
 def test_error_broken_model_file(capsys, broken_models, tmp_path, name, message):
     path = str(broken_models[name])
-    check_error(capsys, ["eval", "--env", "CartPole-v1", "--model", path, "--episodes", "1"], f"{path!r} {message}")
+    eval_message = "cannot tell which algorithm saved" if name == "sac" else message  # eval: no --algo given
+    check_error(capsys, ["eval", "--env", "CartPole-v1", "--model", path, "--episodes", "1"], eval_message)
     argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--resume", path, "--timesteps", "8", "--log-dir", str(tmp_path)]
     check_error(capsys, argv, f"{path!r} {message}")
 
@@ -408,7 +515,7 @@ def test_error_vecnormalize(capsys, saved_models, tmp_path):
             "argument --n-envs: must be an integer >= 1",
         ),
         (["eval", "--env", "CartPole-v1"], "the following arguments are required: --model"),
-        (["train", "--algo", "sac", "--env", "CartPole-v1"], "argument --algo: invalid choice: 'sac'"),
+        (["train", "--algo", "nope", "--env", "CartPole-v1"], "unknown --algo 'nope'; choose from"),
         (["train", "--algo", "ppo", "--env", "CartPole-v1", "--eval-envs", "0"], "argument --eval-envs"),
         (["fly"], "argument command: invalid choice: 'fly'"),
         ([], "the following arguments are required: command"),
@@ -433,8 +540,8 @@ def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path):
         raise RuntimeError("boom inside learn")
 
     monkeypatch.setattr(FlatPPO, "learn", crash)
-    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "64", "--log-dir", str(tmp_path), "--save-freq",
-            "0", "--eval-freq", "0", "--no-progress-bar", "n_steps=32", "batch_size=32"]  # fmt: skip
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "64", "--log-dir", str(tmp_path),
+            "--eval-freq", "-1", "n_steps=32", "batch_size=32"]  # fmt: skip
     with pytest.raises(RuntimeError, match="boom inside learn"):
         main(argv)
 
@@ -467,7 +574,7 @@ def test_env_wrapper_and_env_kwargs_reach_train_and_eval(tmp_path, capsys):
     """rl-zoo3's env_wrapper / env_kwargs keys; eval rebuilds the same env from the config.yml beside the model."""
     config = tmp_path / "mine.yml"
     config.write_text(
-        "Primitives-FourRooms-v1:\n"
+        "Primitives-FourRooms4Goals-v0:\n"
         "  n_envs: 2\n"
         "  n_timesteps: 64\n"
         "  policy: MlpPolicy\n"
@@ -478,16 +585,17 @@ def test_env_wrapper_and_env_kwargs_reach_train_and_eval(tmp_path, capsys):
         "    - gymnasium.wrappers.FrameStackObservation: {stack_size: 2}\n"
         "  policy_kwargs: 'dict(n_primitives=2, net_arch=[8])'\n"
     )
-    log_dir = tmp_path / "run"
-    argv = ["train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v1", "--config", str(config), "--log-dir",
-            str(log_dir), "--save-freq", "0", "--eval-freq", "0", "--no-progress-bar"]  # fmt: skip
+    env_id = "Primitives-FourRooms4Goals-v0"
+    argv = ["train", "--algo", "primitives_ppo", "--env", env_id, "--config", str(config), "--log-dir", str(tmp_path),
+            "--eval-freq", "-1", "--eval-episodes", "1"]  # fmt: skip
     assert main(argv) == 0
-    model = PPO.load(log_dir / "model.zip", device="cpu")
+    log_dir = run_folder(tmp_path, "primitives_ppo", env_id)
+    model = PPO.load(log_dir / f"{env_id}.zip", device="cpu")
     assert model.observation_space.shape == (2, 104)  # two stacked one-hot observations
     capsys.readouterr()
-    argv = ["eval", "--env", "Primitives-FourRooms-v1", "--model", str(log_dir / "model.zip"), "--episodes", "2", "--json"]
+    argv = ["eval", "--env", env_id, "--model", str(log_dir / f"{env_id}.zip"), "--episodes", "2", "--json"]
     assert main(argv) == 0
-    assert last_json(capsys.readouterr().out)["mean_length"] <= 20  # env_kwargs max_steps=20 from config.yml
+    assert last_json(capsys.readouterr().out)["mean_length"] <= 20  # env_kwargs max_steps=20 from rl-zoo3's config.yml
     # without the config beside it, the plain env does not match the model
-    (log_dir / "config.yml").unlink()
+    (log_dir / env_id / "config.yml").unlink()
     check_error(capsys, argv, "observation space mismatch")

@@ -84,7 +84,7 @@ def test_run_continual_custom_evaluate_function():
         return Result()
 
     result = run_continual(make_model(), [Stage(failing, 0.85, 64)], eval_freq=8, n_eval_episodes=7, evaluate=evaluate)
-    assert result.stages[0].reached and calls == [(7, True)]
+    assert result.stages[0].reached and calls == [(7, False)]  # the paper's mode by default: stochastic
 
 
 def test_run_continual_between_stages_changes_the_model():
@@ -103,7 +103,7 @@ def test_run_continual_between_stages_changes_the_model():
 
 def test_four_rooms_stages_are_the_papers():
     stages = four_rooms_stages([10, 20, 30])
-    assert [s.env_id for s in stages] == [f"Primitives-FourRooms-v{i}" for i in range(3)]
+    assert [s.env_id for s in stages] == [f"Primitives-FourRooms{n}Goals-v0" for n in (2, 4, 8)]
     assert [s.threshold for s in stages] == [1.0, 1.0, 0.6]
     assert [s.max_timesteps for s in stages] == [10, 20, 30]
     with pytest.raises(ValueError, match="max_timesteps"):

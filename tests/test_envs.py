@@ -18,6 +18,7 @@ from torch.func import functional_call, stack_module_state, vmap
 
 import sb3_primitives.envs as E
 from sb3_primitives.envs import (
+    FOUR_ROOMS_GOAL_SETS,
     FOUR_ROOMS_GOALS,
     MISSION_VOCAB,
     ChannelsFirstImageWrapper,
@@ -37,7 +38,8 @@ NON_ANT_IDS = [i for i in E.ENV_IDS if i not in E.ANT_IDS]
 
 def _make(env_id: str, **kwargs) -> gym.Env:
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # gymnasium: "FourRooms-v0 is out of date, consider v2" (they are distinct tasks)
+        warnings.simplefilter("error")  # the current ids make without any warning (no "out of date", no deprecation)
+        warnings.filterwarnings("ignore", module="minigrid")  # minigrid's own notices
         return gym.make(env_id, **kwargs)
 
 
@@ -49,7 +51,7 @@ def test_import_is_light_and_works_without_robotics():
         "import sys; sys.modules['gymnasium_robotics'] = sys.modules['mujoco'] = None\n"  # as if not installed
         "import gymnasium as gym, sb3_primitives.envs as E\n"
         "print(any(m in sys.modules for m in ('minigrid', 'pygame')))\n"
-        "gym.make('Primitives-FourRooms-v2').reset(seed=0)\n"
+        "gym.make('Primitives-FourRooms8Goals-v0').reset(seed=0)\n"
         "try:\n    gym.make('Primitives-AntCross3-v0')\nexcept ImportError:\n    print('lazy')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
@@ -57,7 +59,7 @@ def test_import_is_light_and_works_without_robotics():
 
 
 def test_all_ids_registered():
-    assert len(E.ENV_IDS) == 10
+    assert len(E.ENV_IDS) == 11
     for env_id in E.ENV_IDS:
         assert env_id in gym.registry
     E.register_envs()  # idempotent
@@ -92,7 +94,7 @@ def test_seeded_reset_and_rollout_reproducible(env_id):
     assert repr(a) != repr(c)
 
 
-@pytest.mark.parametrize("env_id", ["Primitives-FourRooms-v0", "Primitives-MovingBandits-v0", "Primitives-Pickup-v0"])
+@pytest.mark.parametrize("env_id", ["Primitives-FourRooms2Goals-v0", "Primitives-MovingBandits-v0", "Primitives-Pickup-v0"])
 def test_rgb_array_render(env_id):
     env = _make(env_id, render_mode="rgb_array")  # SB3's make_vec_env asks for rgb_array
     env.reset(seed=0)
@@ -137,8 +139,8 @@ def test_fourrooms_layout_and_goal_sets():
     assert env._walls.shape == (13, 13) and (~env._walls[1:-1, 1:-1]).sum() == 104
     for small, big in ((2, 4), (4, 8)):
         assert set(FOUR_ROOMS_GOALS[small]) < set(FOUR_ROOMS_GOALS[big])
-    for version, n in enumerate((2, 4, 8)):
-        env = _make(f"Primitives-FourRooms-v{version}").unwrapped
+    for env_id, goals in zip(E.FOUR_ROOMS_IDS, (*(FOUR_ROOMS_GOALS[n] for n in (2, 4, 8)), ((1, 1), (11, 11))), strict=True):
+        env = _make(env_id).unwrapped
         seen, starts = set(), set()
         for seed in range(600):
             obs, info = env.reset(seed=seed)
@@ -146,8 +148,27 @@ def test_fourrooms_layout_and_goal_sets():
             assert env.state != env.goal_state
             seen.add(info["goal"])
             starts.add(env.state)
-        assert seen == set(FOUR_ROOMS_GOALS[n])
+        assert seen == set(goals)
         assert len(starts) >= 100  # uniform start over the free cells (expected ~103.8 distinct of 104)
+
+
+def test_fourrooms_deprecated_ids_are_aliases():
+    """The old ids make the same task as the new ones (one release), with a warning naming the new id."""
+    for old_id, new_id in E.DEPRECATED_IDS.items():
+        with pytest.warns(FutureWarning, match=f"use {new_id!r}"), warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=".*is out of date.*")
+            old = gym.make(old_id).unwrapped
+        assert old.goals == _make(new_id).unwrapped.goals
+
+
+def test_fourrooms_opposite_goals_need_memory():
+    """Opposite rooms: the best memoryless plan (go to one goal) succeeds about half the time within 300 steps."""
+    env = _make("Primitives-FourRoomsOpposite-v0").unwrapped
+    assert env.goals == ((1, 1), (11, 11)) and FOUR_ROOMS_GOAL_SETS["opposite"] == env.goals
+    rooms = {(r > 6, c > 6) for r, c in env.goals}
+    assert rooms == {(False, False), (True, True)}  # top-left and bottom-right rooms
+    with pytest.raises(ValueError, match="goal_set"):
+        FourRoomsEnv(goal_set="nearby")
 
 
 def test_fourrooms_walls_block():
@@ -188,7 +209,7 @@ def test_fourrooms_reward_termination_timeout():
     _, reward, terminated, truncated, info = env.step(3)
     assert (reward, terminated, truncated, info["is_success"]) == (1.0, True, False, True)
 
-    env = _make("Primitives-FourRooms-v0")
+    env = _make("Primitives-FourRooms2Goals-v0")
     env.reset(seed=1)
     env.unwrapped.goal_state = env.unwrapped.cell_to_state[(11, 11)]
     env.unwrapped.state = env.unwrapped.cell_to_state[(1, 1)]

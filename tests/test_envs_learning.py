@@ -76,7 +76,7 @@ def test_ppo_minigrid_smoke(env_id, steps):
     assert any(not th.equal(p0, p1) for p0, p1 in zip(before, after, strict=True))  # the extractor is trained
 
 
-@pytest.mark.parametrize("env_id", ["Primitives-FourRooms-v2", "Primitives-AntArena-v0", "Primitives-AntCross10-v0"])
+@pytest.mark.parametrize("env_id", ["Primitives-FourRooms8Goals-v0", "Primitives-AntArena-v0", "Primitives-AntCross10-v0"])
 def test_ppo_smoke(env_id):
     if env_id in E.ANT_IDS:
         pytest.importorskip("gymnasium_robotics")
@@ -89,10 +89,10 @@ def test_ppo_smoke(env_id):
 @pytest.mark.slow
 def test_ppo_learns_fourrooms_v0():
     # measured (200 eval episodes): random policy 0.32-0.42 success; PPO 25k steps, seeds 0/1/2 -> 0.985/0.995/1.0, 10-15 s
-    venv = make_vec_env("Primitives-FourRooms-v0", n_envs=8, seed=0)
+    venv = make_vec_env("Primitives-FourRooms2Goals-v0", n_envs=8, seed=0)
     model = PPO("MlpPolicy", venv, seed=0, device="cpu", **FOURROOMS_PPO)
     model.learn(FOURROOMS_STEPS)
-    success, _ = _evaluate(model, "Primitives-FourRooms-v0", n_episodes=100)
+    success, _ = _evaluate(model, "Primitives-FourRooms2Goals-v0", n_episodes=100)
     assert success >= 0.9
 
 

@@ -71,7 +71,7 @@ def test_evaluate_success_not_biased_to_short_episodes():
 
 
 def test_evaluate_success_usage_follows_the_acting_primitive():
-    env = make_vec_env("Primitives-FourRooms-v0", n_envs=2, seed=0)
+    env = make_vec_env("Primitives-FourRooms2Goals-v0", n_envs=2, seed=0)
     model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, policy_kwargs=dict(n_primitives=4, net_arch=[16]), device="cpu")
     # primitive 2's encoder mean far from 0: the largest KL, so it holds almost all of alpha = softmax(L) and acts
     with th.no_grad():

@@ -58,7 +58,7 @@ def test_fourrooms_continual(tmp_path):
     stdout, report = run_example("fourrooms_continual", tmp_path)
     assert "frames per stage" in stdout
     for run in report["runs"]:
-        assert [s["env_id"] for s in run["result"]["stages"]] == [f"Primitives-FourRooms-v{i}" for i in range(3)]
+        assert [s["env_id"] for s in run["result"]["stages"]] == [f"Primitives-FourRooms{n}Goals-v0" for n in (2, 4, 8)]
         assert [s["threshold"] for s in run["result"]["stages"]] == [1.0, 1.0, 0.6]
 
 
@@ -75,3 +75,32 @@ def test_antmaze(tmp_path):
     gaps = copy_gaps(stdout)
     assert len(gaps) == 2 and max(gaps) < 1e-4  # zero-initialised goal inputs: the copies act like the walker
     assert {run["method"] for run in report["runs"]} == {"primitives", "flat"}
+
+
+ROOT = EXAMPLES.parent
+
+
+def test_readme_quickstart_runs(tmp_path, monkeypatch):
+    """The README's quickstart, as written (shorter training), runs: every name it uses is defined."""
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("## Quickstart", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    assert "model.learn(50_000)" in block and "obs, _ = env.reset(" in block
+    monkeypatch.chdir(tmp_path)  # it saves primitives_cartpole.zip
+    code = block.replace("model.learn(50_000)", "model.learn(64)").replace("verbose=1", "verbose=0")
+    exec(compile(code, "README", "exec"), {})
+    assert (tmp_path / "primitives_cartpole.zip").is_file()
+
+
+def test_design_doc_is_cited_by_its_path():
+    """The design document is docs/DESIGN.md; every reference in the code and docs says so."""
+    assert (ROOT / "docs" / "DESIGN.md").is_file()
+    for pattern in ("*.py", "*.md", "*.yml"):
+        for path in ROOT.rglob(pattern):
+            if ".git" in path.parts or "node_modules" in path.parts:
+                continue
+            text = path.read_text(errors="replace")
+            where = str(path.relative_to(ROOT))
+            for match in re.finditer(r"DESIGN\.md", text):
+                before = text[max(match.start() - 5, 0) : match.start()]
+                context = text[match.start() - 40 : match.end()]
+                assert before == "docs/" or path.name == "test_examples.py", f"{where}: {context}"

@@ -6,9 +6,10 @@ import pytest
 import torch as th
 import yaml
 
-from sb3_primitives.cli import ALGOS, HYPERPARAMS_DIR, get_algo_class, load_hyperparams, make_env, prepare_hyperparams
-from sb3_primitives.envs import ANT_IDS, ENV_IDS, MINIGRID_IDS
+from sb3_primitives.cli import algorithms, get_algo_class, load_hyperparams, make_env, prepare_hyperparams
+from sb3_primitives.envs import ANT_IDS, DEPRECATED_IDS, ENV_IDS, MINIGRID_IDS
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.zoo import HYPERPARAMS_DIR, ZOO_ALGOS
 
 th.set_num_threads(1)
 PAPER_GRID = (0.001, 0.005, 0.009)
@@ -19,12 +20,24 @@ def entries(algo: str) -> dict:
         return yaml.safe_load(file)
 
 
+#: the packaged yaml files of the registered algorithms (this package's and the flat baselines)
+ALGOS = sorted(path.stem for path in HYPERPARAMS_DIR.glob("*.yml") if path.stem in algorithms())
 CASES = [(algo, env_id) for algo in ALGOS for env_id in entries(algo)]
 
 
-@pytest.mark.parametrize("algo", list(ALGOS))
+def test_one_registry_and_one_yaml_per_algorithm():
+    """ZOO_ALGOS is the registry: each entry has its packaged yaml (and with it every test of this file)."""
+    assert set(ZOO_ALGOS) <= set(ALGOS)
+    assert {"ppo", "a2c"} <= set(ALGOS)  # the flat baselines' yaml
+    for algo, cls in ZOO_ALGOS.items():
+        assert algorithms()[algo] is cls and get_algo_class(algo) is cls
+
+
+@pytest.mark.parametrize("algo", ["primitives_ppo", "primitives_a2c", "ppo", "a2c"])  # later algorithms: their tasks
 def test_every_paper_task_has_an_entry(algo):
     assert set(ENV_IDS) <= set(entries(algo))
+    for old_id, new_id in DEPRECATED_IDS.items():  # the deprecated ids keep their entries, equal to the new ids'
+        assert entries(algo)[old_id] == entries(algo)[new_id]
 
 
 @pytest.mark.parametrize("algo, env_id", CASES, ids=[f"{a}-{e}" for a, e in CASES])
@@ -40,7 +53,7 @@ def test_entry_builds_model_and_env(algo, env_id):
     try:
         model = get_algo_class(algo)(env=env, device="cpu", **kwargs)
         is_primitives = isinstance(model.policy, InfoBottleneckEnsemblePolicy)
-        assert is_primitives == algo.startswith("primitives_")
+        assert is_primitives == ("primitives_" in algo)
         if is_primitives:
             assert model.policy.n_primitives == kwargs["policy_kwargs"].get("n_primitives", 4)
             assert model.beta_ind in PAPER_GRID and model.beta_reg in PAPER_GRID
@@ -55,8 +68,8 @@ def test_entry_builds_model_and_env(algo, env_id):
         env.close()
 
 
-@pytest.mark.parametrize("algo", ["primitives_a2c", "a2c"])
-@pytest.mark.parametrize("env_id", [*MINIGRID_IDS, "Primitives-FourRooms-v0"])
+@pytest.mark.parametrize("algo", ["primitives_a2c", "recurrent_primitives_a2c", "a2c"])
+@pytest.mark.parametrize("env_id", [*MINIGRID_IDS, "Primitives-FourRooms2Goals-v0"])
 def test_minigrid_a2c_paper_values(algo, env_id):
     """Appendix B/C: A2C, RMSProp, lr 7e-4, 64 envs, 5 steps, gamma 0.99, GAE 0.95, entropy 0.01, value 0.5, grad 0.5."""
     hyperparams = load_hyperparams(algo, env_id)

@@ -135,3 +135,20 @@ def test_learning_curves_mean_and_band(tmp_path):
         learning_curves(str(root), methods=["d"])
     with pytest.raises(ValueError, match="n_points must be an integer >= 2"):
         learning_curves(str(root), n_points=1)
+
+
+def test_zoo_runs_are_grouped_by_env_and_config(tmp_path):
+    """rl-zoo3's <algo>/<env>_<N>/ folders: seeds of one experiment only when env and saved hyperparameters agree."""
+    root = tmp_path / "logs"
+    runs = {"A-v0_1": "lr: 1", "A-v0_2": "lr: 1", "A-v0_3": "lr: 2", "B-v0_1": "lr: 1"}
+    for name, config in runs.items():
+        run = root / "algo" / name
+        write_progress(str(run), [{"time/total_timesteps": t, "rollout/success_rate": 0.5} for t in (0, 10)])
+        (run / name.rsplit("_", 1)[0]).mkdir()
+        (run / name.rsplit("_", 1)[0] / "config.yml").write_text(config)
+    expected = {"algo/A-v0 [config 1]": 2, "algo/A-v0 [config 2]": 1, "algo/B-v0": 1}
+    for folder in (root, root / "algo"):  # rl-zoo3's log folder, or one algorithm's folder in it
+        curves = learning_curves(str(folder), n_points=3)
+        assert {label: int(c["n_seeds"]) for label, c in curves.items()} == expected
+    single = learning_curves(str(root / "algo" / "A-v0_3"), n_points=3)  # one run folder: one curve
+    assert list(single) == ["A-v0_3"]

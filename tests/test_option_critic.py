@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 import torch as th
 import yaml
-from gymnasium.envs.registration import registry
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox, SimpleMultiObsEnv
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -21,7 +20,7 @@ from sb3_primitives.checks import OptionError
 from sb3_primitives.option_critic import OptionCriticPolicy, OptionCriticPPO, option_usage_statistics
 
 # the 2-goal Four-rooms task (its id is being renamed: the new one where registered, else the old one)
-FOUR_ROOMS_ID = "Primitives-FourRooms2Goals-v0" if "Primitives-FourRooms2Goals-v0" in registry else "Primitives-FourRooms-v0"
+FOUR_ROOMS_ID = "Primitives-FourRooms2Goals-v0"
 ACTION_ENVS: dict[str, Callable[[], gym.Env]] = {
     "discrete": lambda: IdentityEnv(4, ep_length=20),
     "box": lambda: IdentityEnvBox(eps=0.5, ep_length=20),
@@ -402,3 +401,18 @@ def test_example_smoke(tmp_path):
     assert {run["method"] for run in report["runs"]} == {"option_critic", "ppo"}
     option_critic = next(run for run in report["runs"] if run["method"] == "option_critic")
     assert option_critic["switched_at"] is not None and len(option_critic["usage"]) == 4
+
+
+def test_usage_callback(tmp_path):
+    """The package's usage callback records option usage and durations per rollout (primitive_usage.jsonl)."""
+    from sb3_primitives.callbacks import PrimitiveUsageCallback
+    from sb3_primitives.usage import load_usage
+
+    model = small_model(n_steps=32)
+    callback = PrimitiveUsageCallback(log_dir=str(tmp_path))
+    model.learn(128, callback=callback)  # 2 envs x 32 steps per rollout: 2 rollouts
+    records = load_usage(str(tmp_path / "primitive_usage.jsonl"))
+    assert len(records) == 2 and all(r["phase"] == "train" for r in records)
+    n_options = model.policy.n_options
+    assert sum(records[-1][f"usage_{k}"] for k in range(n_options)) == pytest.approx(1.0)
+    assert records[-1]["mean_duration"] >= 1.0

@@ -20,7 +20,9 @@ from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.logs import learning_curves, load_curve
 from sb3_primitives.plots import (
     embed_2d,
+    information_over_training,
     plot_embedding,
+    plot_information_over_training,
     plot_learning_curves,
     plot_spatial_usage,
     plot_usage_over_training,
@@ -49,15 +51,16 @@ def logs(tmp_path_factory):
     log_dir = str(root / "continual")
     usage = PrimitiveUsageCallback(log_dir=log_dir)
     model = None
-    for version in ("v0", "v1"):
-        env = make_vec_env(f"Primitives-FourRooms-{version}", n_envs=2, seed=0, env_kwargs=ENV_KWARGS)
+    for version, env_id in (("v0", "Primitives-FourRooms2Goals-v0"), ("v1", "Primitives-FourRooms4Goals-v0")):
+        env = make_vec_env(env_id, n_envs=2, seed=0, env_kwargs=ENV_KWARGS)
         if model is None:
             model = sb3_primitives.PPO("MlpPolicy", env, policy_kwargs=POLICY_KWARGS, seed=0, **RUN_KWARGS)
         else:
             model.set_env(env)
         usage.task = version
         model.learn(3 * 64, callback=usage, reset_num_timesteps=False)
-    evaluation = evaluate_usage(model, make_vec_env("Primitives-FourRooms-v1", n_envs=2, seed=1, env_kwargs=ENV_KWARGS), 6)
+    eval_env = make_vec_env("Primitives-FourRooms4Goals-v0", n_envs=2, seed=1, env_kwargs=ENV_KWARGS)
+    evaluation = evaluate_usage(model, eval_env, 6)
     evaluation.save(os.path.join(log_dir, "usage_eval.npz"))
 
     runs = root / "runs"
@@ -65,7 +68,7 @@ def logs(tmp_path_factory):
         for seed in (0, 1):
             run_dir = str(runs / method / str(seed))
             env = make_vec_env(
-                "Primitives-FourRooms-v0",
+                "Primitives-FourRooms2Goals-v0",
                 n_envs=2,
                 seed=seed,
                 env_kwargs=ENV_KWARGS,
@@ -77,7 +80,7 @@ def logs(tmp_path_factory):
             else:
                 run = sb3.PPO("MlpPolicy", env, policy_kwargs=dict(net_arch=[16]), seed=seed, **RUN_KWARGS)
             run.set_logger(configure(run_dir, ["csv"]))
-            eval_env = make_vec_env("Primitives-FourRooms-v0", n_envs=1, seed=seed + 10, env_kwargs=ENV_KWARGS)
+            eval_env = make_vec_env("Primitives-FourRooms2Goals-v0", n_envs=1, seed=seed + 10, env_kwargs=ENV_KWARGS)
             callback = EvalCallback(eval_env, n_eval_episodes=2, eval_freq=64, log_path=run_dir, verbose=0)
             run.learn(6 * 64, callback=callback)
     return dict(log_dir=log_dir, evaluation=evaluation, runs=str(runs), model=model)
@@ -172,7 +175,8 @@ def test_cli_plots_every_figure(logs, tmp_path):
     out = tmp_path / "out"
     args = parser.parse_args(["plot", logs["log_dir"], "--out", str(out), "--dpi", "50"])
     assert args.func(args) == 0
-    assert sorted(os.listdir(out)) == ["embedding.png", "spatial_usage.png", "usage_over_training.png", "usage_per_task.png"]
+    expected = ["embedding.png", "information_over_training.png", "spatial_usage.png", "usage_over_training.png"]
+    assert sorted(os.listdir(out)) == [*expected, "usage_per_task.png"]
     args = parser.parse_args(["plot", logs["runs"], "--out", str(out), "--metric", "reward"])
     assert args.func(args) == 0 and os.path.getsize(out / "learning_curves.png") > 0
     empty = tmp_path / "empty"
@@ -199,3 +203,60 @@ def test_old_import_paths():
     for name, module in moved.items():
         assert name in sb3_primitives.plots.__all__
         assert getattr(sb3_primitives.plots, name) is getattr(module, name), name
+
+
+def test_plot_a_cli_run_folder_every_figure(tmp_path, capsys):
+    """`sb3-primitives train` writes what every figure needs; `plot` draws them from the run folder alone."""
+    from sb3_primitives.cli import main
+
+    env_id = "Primitives-FourRooms2Goals-v0"
+    argv = ["train", "--algo", "primitives_ppo", "--env", env_id, "--seed", "0", "--timesteps", "256", "--log-dir",
+            str(tmp_path), "--eval-freq", "128", "--eval-episodes", "2", "--n-envs", "2", "--verbose", "0",
+            "n_steps=64", "batch_size=64", "n_epochs=1", "env_kwargs={'max_steps': 40}"]  # fmt: skip
+    assert main(argv) == 0
+    run = tmp_path / "primitives_ppo" / f"{env_id}_1"
+    capsys.readouterr()
+    assert main(["plot", str(run), "--out", str(tmp_path / "figs"), "--dpi", "40"]) == 0
+    expected = {"usage_over_training", "usage_per_task", "usage_over_training_eval", "usage_per_task_eval",
+                "information_over_training", "spatial_usage", "embedding", "learning_curves"}  # fmt: skip
+    assert {name[:-4] for name in os.listdir(tmp_path / "figs")} == expected
+    assert capsys.readouterr().err == ""  # nothing missing: nothing said
+
+
+def test_plot_says_what_it_cannot_draw(tmp_path, capsys):
+    """A flat model's run: the learning curve (the return: CartPole reports no success) and a reason for the rest."""
+    from sb3_primitives.cli import main
+
+    argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--seed", "0", "--timesteps", "128", "--log-dir",
+            str(tmp_path), "--eval-freq", "64", "--eval-episodes", "1", "--n-envs", "2", "--verbose", "0",
+            "n_steps=32", "batch_size=64"]  # fmt: skip
+    assert main(argv) == 0
+    run = tmp_path / "ppo" / "CartPole-v1_1"
+    capsys.readouterr()
+    assert main(["plot", str(run)]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.strip().splitlines() == [str(run / "learning_curves.png")]
+    assert "learning curve: episode return (the runs report no success rate" in captured.err
+    assert "no usage over training / per task: no primitive_usage.jsonl" in captured.err
+    assert "no information cost / H(alpha) figure" in captured.err and "no spatial map / embedding" in captured.err
+    assert main(["plot", str(run), "--metric", "success"]) == 1  # asked for success only: nothing, and why
+    assert "no learning curve (try --metric reward)" in capsys.readouterr().err
+
+
+def test_information_over_training_from_records_and_progress(logs, tmp_path):
+    frames, costs, entropy = information_over_training(logs["log_dir"] + "/primitive_usage.jsonl")
+    assert costs.shape == (len(frames), K) and entropy.shape == frames.shape
+    assert ((entropy >= 0) & (entropy <= np.log(K) + 1e-6)).all()
+    progress = tmp_path / "progress.csv"
+    progress.write_text(
+        "time/total_timesteps,primitives/info_cost_0,primitives/info_cost_1,primitives/alpha_entropy\n"
+        "64,,,\n128,0.5,0.25,0.6\n"
+    )
+    frames, costs, entropy = information_over_training(str(progress))
+    np.testing.assert_array_equal(frames, [128])
+    np.testing.assert_array_equal(costs, [[0.5, 0.25]])
+    path = plot_information_over_training(str(progress), str(tmp_path / "info.png"), figsize=(6, 3), dpi=50)
+    assert png_shape(path) == (150, 300, 4)
+    progress.write_text("time/total_timesteps,train/loss\n64,1.0\n")
+    with pytest.raises(ValueError, match="no primitives/info_cost_<k>"):
+        information_over_training(str(progress))

@@ -347,3 +347,50 @@ def test_usage():
     assert "primitives/usage_0" in model.logger.name_to_value
     evaluation = evaluate_usage(model, cue_env(seed=3), n_episodes=4, deterministic=False)
     assert len(evaluation.episode_returns) == 4
+
+
+def test_evaluate_success_video_and_continual(tmp_path):
+    """Success evaluation, videos and the continual runner carry the states of a recurrent model."""
+    import gymnasium as gym
+
+    from sb3_primitives.continual import Stage, run_continual
+    from sb3_primitives.evaluation import evaluate_success
+    from sb3_primitives.video import record_rollout
+
+    env_id = "Primitives-FourRooms2Goals-v0"
+    model = RecurrentPrimitivesPPO(
+        "MlpPolicy", make_vec_env(env_id, n_envs=2, seed=0), n_steps=32, batch_size=32, n_epochs=1, seed=0, policy_kwargs=SMALL
+    )
+    result = evaluate_success(model, make_vec_env(env_id, n_envs=2, seed=1), n_episodes=4)
+    assert result.n_episodes == 4 and len(result.usage) == 3
+    recording = record_rollout(
+        model, gym.make(env_id, render_mode="rgb_array", max_steps=10), str(tmp_path / "run.gif"), n_episodes=2, seed=0
+    )
+    assert len(recording.chosen) == 20  # two episodes of 10 steps, one frame each
+    continual = run_continual(
+        model, [Stage(env_id, 1.0, 64), Stage("Primitives-FourRooms4Goals-v0", 1.0, 64)], eval_freq=64, n_eval_episodes=2
+    )
+    assert [stage.frames for stage in continual.stages] == [64, 64]
+    assert all(len(stage.usage) == 3 for stage in continual.stages)
+
+
+def test_cli_train_eval_plot(tmp_path):
+    """The zoo path (registry entry and yaml) trains a recurrent model; eval and plot read its run folder."""
+    from tests.test_cli import last_json, run_cli, run_folder
+
+    env_id = "Primitives-FourRoomsOpposite-v0"
+    train = run_cli(
+        "train", "--algo", "recurrent_primitives_ppo", "--env", env_id, "--seed", "0", "--timesteps", "256",
+        "--log-dir", str(tmp_path), "--eval-freq", "128", "--eval-episodes", "2", "--n-envs", "2", "--num-threads", "1",
+        "n_steps=64", "batch_size=64", "n_epochs=1", "policy_kwargs=dict(n_primitives=2, rnn_hidden_size=8)",
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr[-3000:]
+    run = run_folder(tmp_path, "recurrent_primitives_ppo", env_id)
+    model = RecurrentPrimitivesPPO.load(run / f"{env_id}.zip", device="cpu")
+    assert model.policy.rnn_hidden_size == 8 and model.policy.net_arch == [64]  # the yaml's net_arch kept
+    evaluation = run_cli("eval", "--env", env_id, "--model", str(run), "--episodes", "2", "--n-envs", "2", "--json")
+    assert evaluation.returncode == 0, evaluation.stderr[-3000:]
+    assert set(last_json(evaluation.stdout)["modes"]) == {"stochastic", "deterministic"}
+    plot = run_cli("plot", str(run), "--out", str(tmp_path / "figures"))
+    assert plot.returncode == 0, plot.stderr[-3000:]
+    assert list((tmp_path / "figures").glob("*.png"))

@@ -21,7 +21,7 @@ from sb3_primitives.usage import (
     usage_statistics,
 )
 
-ENV_ID = "Primitives-FourRooms-v1"
+ENV_ID = "Primitives-FourRooms4Goals-v0"
 K = 3
 N_ENVS, N_STEPS = 2, 32
 
@@ -135,7 +135,7 @@ def test_bad_input(model):
 
 
 def test_adapters_four_rooms_and_no_grid():
-    env = make_vec_env("Primitives-FourRooms-v2", n_envs=2, seed=0)
+    env = make_vec_env("Primitives-FourRooms8Goals-v0", n_envs=2, seed=0)
     obs = env.reset()
     cells = env.get_attr("cells")[0]
     for i in range(2):

@@ -21,6 +21,7 @@ from sb3_primitives import (  # noqa: E402
     zoo,
 )
 
+FR = "Primitives-FourRooms2Goals-v0"
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
@@ -73,22 +74,22 @@ def test_sampler_paper_grid_and_base_policy_kwargs(algo):
 def test_zoo_train_and_enjoy(tmp_path):
     # no -conf: the launcher passes the packaged yaml (rl-zoo3 alone would look inside its own package)
     train = run_zoo(
-        "train", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "-n", "256", "-f", str(tmp_path),
+        "train", "--algo", "primitives_ppo", "--env", FR, "-n", "256", "-f", str(tmp_path),
         "--eval-freq", "-1", "--num-threads", "1", "--seed", "3", "-params", "n_envs:2", "n_steps:64", "batch_size:64",
         "n_epochs:1",
     )  # fmt: skip
     assert train.returncode == 0, train.stderr[-3000:]
     assert "Using the packaged hyperparameters" in train.stdout
-    run_dir = tmp_path / "primitives_ppo" / "Primitives-FourRooms-v0_1"
-    model_path = run_dir / "Primitives-FourRooms-v0.zip"
+    run_dir = tmp_path / "primitives_ppo" / f"{FR}_1"
+    model_path = run_dir / f"{FR}.zip"
     assert model_path.is_file()
     loaded = PPO.load(model_path, device="cpu")
     assert loaded.policy.n_primitives == 2 and loaded.num_timesteps == 256  # n_primitives from the packaged yaml
-    assert (run_dir / "Primitives-FourRooms-v0" / "config.yml").is_file()
+    assert (run_dir / FR / "config.yml").is_file()
     if importlib.util.find_spec("requests") is None:
         pytest.skip("rl-zoo3's enjoy imports its Hugging Face helpers, which need `requests`")
     enjoy = run_zoo(
-        "enjoy", "--algo", "primitives_ppo", "--env", "Primitives-FourRooms-v0", "-f", str(tmp_path), "--no-render",
+        "enjoy", "--algo", "primitives_ppo", "--env", FR, "-f", str(tmp_path), "--no-render",
         "-n", "60", "--num-threads", "1",
     )  # fmt: skip
     assert enjoy.returncode == 0, enjoy.stderr[-3000:]
@@ -137,3 +138,36 @@ def test_zoo_usage_errors(capsys):
         zoo.main(["fly"])
     assert unknown.value.code == 2
     assert "unknown script 'fly'" in capsys.readouterr().err
+
+
+def test_adding_an_algorithm_is_one_registry_entry(monkeypatch):
+    """A new class in ZOO_ALGOS reaches rl-zoo3, its Optuna sampler (by signature) and the CLI's --algo."""
+    from sb3_primitives import cli
+
+    class MyPrimitivesPPO(PPO):
+        pass
+
+    class MyPrimitivesA2C(A2C):
+        pass
+
+    monkeypatch.setitem(zoo.ZOO_ALGOS, "my_primitives_ppo", MyPrimitivesPPO)
+    monkeypatch.setitem(zoo.ZOO_ALGOS, "my_primitives_a2c", MyPrimitivesA2C)
+    zoo.register()
+    try:
+        assert rl_zoo3.train.ALGOS["my_primitives_ppo"] is MyPrimitivesPPO
+        samplers = rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER
+        assert samplers["my_primitives_ppo"] is zoo.sample_primitives_ppo_params  # takes n_epochs: PPO's space
+        assert samplers["my_primitives_a2c"] is zoo.sample_primitives_a2c_params
+        assert cli.get_algo_class("my_primitives_a2c") is MyPrimitivesA2C
+        assert zoo.default_config("my_primitives_ppo").name == "my_primitives_ppo.yml"  # the one file to add
+    finally:
+        for name in ("my_primitives_ppo", "my_primitives_a2c"):
+            for table in (rl_zoo3.utils.ALGOS, rl_zoo3.hyperparams_opt.HYPERPARAMS_SAMPLER,
+                          rl_zoo3.hyperparams_opt.HYPERPARAMS_CONVERTER):  # fmt: skip
+                table.pop(name, None)
+
+
+def test_policy_kwargs_override_updates_the_yaml_dict():
+    merged = zoo._merge_policy_kwargs("dict(n_primitives=2, net_arch=[128])", "dict(n_primitives=4)")
+    assert eval(merged, vars(rl_zoo3.exp_manager)) == {"n_primitives": 4, "net_arch": [128]}
+    assert zoo._merge_policy_kwargs({"net_arch": [8]}, "dict(latent_dim=4)") == {"net_arch": [8], "latent_dim": 4}

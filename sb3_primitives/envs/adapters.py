@@ -14,11 +14,11 @@ from stable_baselines3.common.vec_env import VecEnv
 
 
 def _get_attr(env: VecEnv, name: str, index: int) -> Any:
-    """An attribute of one env of ``env``, or None when it has none."""
-    try:
-        return env.get_attr(name, indices=[index])[0]
-    except AttributeError:
+    """An attribute of one env of ``env``, or None when it has none (asked first: a missing attribute would kill a
+    ``SubprocVecEnv`` worker)."""
+    if not env.has_attr(name):
         return None
+    return env.get_attr(name, indices=[index])[0]
 
 
 def grid_position(env: VecEnv, index: int) -> tuple[int, int] | None:

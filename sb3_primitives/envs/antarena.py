@@ -12,8 +12,9 @@ free)::
 The observation is ``qpos[2:]`` followed by ``qvel`` (27 numbers, the torso xy excluded, contact forces excluded by
 default), exactly the layout of :class:`~sb3_primitives.envs.antmaze.AntCrossMazeEnv`'s robot part, so a policy
 pretrained here transfers to the maze (whose observation appends 2 goal numbers).
-Needs only ``mujoco`` (not gymnasium-robotics). Rendering is opt-in (``render_mode``); headless, use
-``MUJOCO_GL=egl`` (``osmesa`` needs libOSMesa, not installed here).
+There is no goal, so no ``info["is_success"]`` (the only id of the package without it, see
+``sb3_primitives.envs.REPORTS_SUCCESS``): measure the return. Needs only ``mujoco`` (not gymnasium-robotics).
+Rendering is opt-in (``render_mode``); headless, use ``MUJOCO_GL=egl`` (``osmesa`` needs libOSMesa, not installed here).
 """
 
 from __future__ import annotations

@@ -6,11 +6,14 @@ by four hallways, 104 free cells.
 - Observation: one-hot of the agent's cell id, ``Box(0, 1, (104,), float32)``. The goal is not observed (appendix E).
 - Actions: 0 up, 1 down, 2 left, 3 right. The chosen action is executed with probability 2/3, otherwise one of the
   other three, uniformly (1/9 each), drawn from ``self.np_random``. A move into a wall leaves the agent in place.
-- Goal: drawn uniformly at reset from a fixed set of 2 / 4 / 8 cells (``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2``).
-  The paper does not list the cells. We use the two bottom corners of the bottom-right room (v0), all four corners
-  of that room (v1), and those plus the far corner of each other room and the room's centre (v2): each set contains
-  the previous one, and v0 is learnable by a memoryless (feed-forward) policy. Two goals in opposite rooms would
-  need memory: a flat SB3 PPO plateaus near 58% success there (it picks one corner).
+- Goal: drawn uniformly at reset from a fixed set of 2 / 4 / 8 cells (``Primitives-FourRooms2Goals-v0`` /
+  ``-FourRooms4Goals-v0`` / ``-FourRooms8Goals-v0``; the old ids ``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2`` are
+  deprecated aliases). The paper does not list the cells. We use the two bottom corners of the bottom-right room
+  (2 goals), all four corners of that room (4), and those plus the far corner of each other room and the room's
+  centre (8): each set contains the previous one, and the 2-goal task is learnable by a memoryless (feed-forward)
+  policy. ``Primitives-FourRoomsOpposite-v0`` puts its 2 goals in opposite rooms (the far corners of the top-left
+  and bottom-right rooms, ``goal_set="opposite"``): the goal is not observed, so a memoryless policy has to pick one
+  room; a flat SB3 PPO plateaus near 58% success there. It is the task for recurrent policies.
 - Start: uniform over the free cells other than the goal.
 - Reward 1 on reaching the goal (``terminated``), 0 otherwise; the 300-step limit (appendix E) is handled here, not by
   a ``TimeLimit`` wrapper, so that ``info["is_success"]`` can be set on the timeout step too.
@@ -18,6 +21,7 @@ by four hallways, 104 free cells.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -48,6 +52,9 @@ FOUR_ROOMS_GOALS: dict[int, tuple[tuple[int, int], ...]] = {
     4: ((11, 7), (11, 11), (8, 7), (8, 11)),  # all four corners of that room
     8: ((11, 7), (11, 11), (8, 7), (8, 11), (1, 1), (1, 11), (11, 1), (9, 9)),  # + far corners of the others, centre
 }
+#: named goal sets besides the nested ones: 2 goals in opposite rooms (top-left and bottom-right far corners), a task
+#: that needs memory (the goal is not observed; one room is 11+ steps from the other)
+FOUR_ROOMS_GOAL_SETS: dict[str, tuple[tuple[int, int], ...]] = {"opposite": ((1, 1), (11, 11))}
 
 # up, down, left, right as (d_row, d_col)
 _MOVES = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)], dtype=np.int64)
@@ -62,12 +69,29 @@ def _parse_layout(layout: str) -> np.ndarray:
     return np.array([[c == "w" for c in r] for r in rows], dtype=bool)
 
 
+def make_deprecated_four_rooms(new_id: str, **kwargs: Any) -> FourRoomsEnv:
+    """
+    Entry point of the deprecated ids ``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2`` (kept for one release).
+
+    :param new_id: The id to use instead (named in the warning)
+    :param kwargs: ``FourRoomsEnv`` arguments
+    :return: The env
+    """
+    warnings.warn(
+        f"this Four-rooms id is deprecated and will be removed in the next release: use {new_id!r} (the same task)",
+        FutureWarning,  # shown by default: the user, not only the developer, has to change the id
+        stacklevel=2,
+    )
+    return FourRoomsEnv(**kwargs)
+
+
 class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
     """
     Four-rooms navigation to a hidden goal drawn from a fixed set (paper appendix E).
 
-    :param num_goals: size of the goal set: 2 (v0), 4 (v1) or 8 (v2); ignored when ``goals`` is given
-    :param goals: explicit goal cells as (row, col) pairs in the 13x13 map (overrides ``num_goals``)
+    :param num_goals: size of the nested goal set: 2, 4 or 8; ignored when ``goal_set`` or ``goals`` is given
+    :param goals: explicit goal cells as (row, col) pairs in the 13x13 map (overrides ``num_goals`` and ``goal_set``)
+    :param goal_set: a named goal set of :data:`FOUR_ROOMS_GOAL_SETS` (``"opposite"``), or None
     :param max_steps: time limit; the episode is truncated after this many steps (paper: 300)
     :param success_prob: probability that the chosen action is executed (paper: 2/3); otherwise one of the
         other three actions is executed uniformly
@@ -84,6 +108,7 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
         max_steps: int = 300,
         success_prob: float = 2.0 / 3.0,
         render_mode: str | None = None,
+        goal_set: str | None = None,
     ) -> None:
         self._walls = _parse_layout(FOUR_ROOMS_LAYOUT)
         free = np.argwhere(~self._walls)
@@ -91,6 +116,8 @@ class FourRoomsEnv(gym.Env[np.ndarray, np.int64]):
         self.cell_to_state = {rc: i for i, rc in enumerate(self.cells)}
         self.n_states = len(self.cells)
 
+        if goals is None and goal_set is not None:
+            goals = FOUR_ROOMS_GOAL_SETS[check_choice("goal_set", goal_set, tuple(FOUR_ROOMS_GOAL_SETS))]
         if goals is None:
             num_goals = check_int("num_goals", num_goals)
             if num_goals not in FOUR_ROOMS_GOALS:

@@ -28,9 +28,9 @@ Primitives-UnlockPickup-v0:
   n_timesteps: !!float 5e6  # the hardest task (C); not given in the paper
 
 # --- Four-rooms (appendix E): 104-dim one-hot position, 4 actions, 300-step limit ---
-# v0 / v1 / v2: 2 / 4 / 8 hidden goals. The paper's continual setup transfers v0 -> v1 -> v2; these entries train
-# each from scratch.
-Primitives-FourRooms-v0: &fourrooms
+# 2 / 4 / 8 hidden goals (nested sets). The paper's continual setup transfers 2 -> 4 -> 8 goals; these entries
+# train each from scratch.
+Primitives-FourRooms2Goals-v0: &fourrooms
   n_envs: 64
   n_timesteps: !!float 1e6  # not given in the paper
   policy: 'MlpPolicy'
@@ -43,15 +43,26 @@ Primitives-FourRooms-v0: &fourrooms
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[128])"
 
-Primitives-FourRooms-v1:
+Primitives-FourRooms4Goals-v0: &fourrooms4
   <<: *fourrooms
   n_timesteps: !!float 2e6
   policy_kwargs: "dict(net_arch=[128])"
 
-Primitives-FourRooms-v2:
+Primitives-FourRooms8Goals-v0: &fourrooms8
   <<: *fourrooms
   n_timesteps: !!float 3e6
   policy_kwargs: "dict(net_arch=[128])"
+
+Primitives-FourRoomsOpposite-v0:  # 2 goals in opposite rooms: a memoryless policy cannot solve it reliably
+  <<: *fourrooms
+
+# deprecated ids (aliases of the 2 / 4 / 8-goal tasks, kept for one release)
+Primitives-FourRooms-v0:
+  <<: *fourrooms
+Primitives-FourRooms-v1:
+  <<: *fourrooms4
+Primitives-FourRooms-v2:
+  <<: *fourrooms8
 
 # --- 2D moving bandits (appendix D). The paper trains these with PPO (primitives_ppo.yml); this entry keeps the
 # common A2C values above for comparison.

@@ -31,7 +31,7 @@ Primitives-UnlockPickup-v0:
   n_timesteps: !!float 5e6
 
 # --- Four-rooms (appendix E): not from the paper (A2C there) ---
-Primitives-FourRooms-v0: &fourrooms
+Primitives-FourRooms2Goals-v0: &fourrooms
   n_envs: 8
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
@@ -47,15 +47,26 @@ Primitives-FourRooms-v0: &fourrooms
   max_grad_norm: 0.5
   policy_kwargs: "dict(net_arch=[128])"
 
-Primitives-FourRooms-v1:
+Primitives-FourRooms4Goals-v0: &fourrooms4
   <<: *fourrooms
   n_timesteps: !!float 6e5
   policy_kwargs: "dict(net_arch=[128])"
 
-Primitives-FourRooms-v2:
+Primitives-FourRooms8Goals-v0: &fourrooms8
   <<: *fourrooms
   n_timesteps: !!float 1e6
   policy_kwargs: "dict(net_arch=[128])"
+
+Primitives-FourRoomsOpposite-v0:  # 2 goals in opposite rooms: a memoryless policy cannot solve it reliably
+  <<: *fourrooms
+
+# deprecated ids (aliases of the 2 / 4 / 8-goal tasks, kept for one release)
+Primitives-FourRooms-v0:
+  <<: *fourrooms
+Primitives-FourRooms-v1:
+  <<: *fourrooms4
+Primitives-FourRooms-v2:
+  <<: *fourrooms8
 
 # --- 2D moving bandits (appendix D): the paper's PPO values ---
 Primitives-MovingBandits-v0:

@@ -10,7 +10,7 @@
 # and information costs.
 #
 # Encoder: the paper's GRU observation encoder (128 hidden units) is replaced by a per-primitive MLP trunk of 128
-# units (net_arch) -- SB3's on-policy rollouts are not recurrent; the documented substitute (see DESIGN.md).
+# units (net_arch) -- SB3's on-policy rollouts are not recurrent; the documented substitute (see docs/DESIGN.md).
 # MiniGrid uses sb3_primitives.envs.MiniGridFeaturesExtractor (the paper's CNN + GRU mission encoder).
 #
 # policy_kwargs is `eval`ed by rl-zoo3 inside rl_zoo3.exp_manager (`nn` is defined there, `sb3_primitives` is not):
@@ -43,7 +43,7 @@ Primitives-UnlockPickup-v0:
   n_timesteps: !!float 5e6
 
 # --- Four-rooms (appendix E): not from the paper (A2C there) ---
-Primitives-FourRooms-v0: &fourrooms
+Primitives-FourRooms2Goals-v0: &fourrooms
   n_envs: 8
   n_timesteps: !!float 3e5
   policy: 'MlpPolicy'
@@ -61,15 +61,27 @@ Primitives-FourRooms-v0: &fourrooms
   beta_reg: 0.005
   policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"  # 2 primitives for 2 goals (paper, sec. 4.2)
 
-Primitives-FourRooms-v1:
+Primitives-FourRooms4Goals-v0: &fourrooms4
   <<: *fourrooms
   n_timesteps: !!float 6e5
   policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128])"
 
-Primitives-FourRooms-v2:
+Primitives-FourRooms8Goals-v0: &fourrooms8
   <<: *fourrooms
   n_timesteps: !!float 1e6
   policy_kwargs: "dict(n_primitives=8, latent_dim=16, net_arch=[128])"
+
+Primitives-FourRoomsOpposite-v0:  # 2 goals in opposite rooms: a memoryless policy cannot solve it reliably
+  <<: *fourrooms
+  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"
+
+# deprecated ids (aliases of the 2 / 4 / 8-goal tasks, kept for one release)
+Primitives-FourRooms-v0:
+  <<: *fourrooms
+Primitives-FourRooms-v1:
+  <<: *fourrooms4
+Primitives-FourRooms-v2:
+  <<: *fourrooms8
 
 # --- 2D moving bandits (appendix D): the paper's PPO values ---
 Primitives-MovingBandits-v0:

@@ -94,15 +94,16 @@ class RecurrentInfoBottleneckEnsemblePolicy(InfoBottleneckEnsemblePolicy):
         actions, _, _, state = self.predict_primitive(observation, deterministic, state, episode_start)
         return actions, state
 
-    def predict_primitive(  # type: ignore[override]
+    def predict_primitive(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
         deterministic: bool = False,
-        state: NumpyState | None = None,
+        state: Any = None,
         episode_start: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, NumpyState]:
         """
-        ``predict`` that also says which primitive acted and with which weights.
+        ``predict`` that also says which primitive acted and with which weights (sb3-contrib 2.9.2's
+        ``RecurrentActorCriticPolicy.predict`` line order, through :meth:`act`, with the state checked).
 
         :return: the actions (clipped to a Box), the acting primitive ``(n,)``, alpha ``(n, K)`` and the next state
         """
