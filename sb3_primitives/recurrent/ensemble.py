@@ -1,5 +1,5 @@
 """Recurrent primitives: each primitive owns a GRU (or LSTM) cell after its features extractor (paper appendix C-F,
-the "observation-rnn"); the K cells are stacked on a leading axis and run batched (docs/DESIGN.md §7)."""
+the "observation-rnn"); the K cells are stacked on a leading axis and run batched (docs/DESIGN.md §5)."""
 
 import math
 from collections.abc import Callable

@@ -30,7 +30,7 @@ SB3_CONTRIB_SOURCE_HASHES = {
 
 class RecurrentPrimitivesOnPolicyMixin(PrimitivesOnPolicyMixin):
     """
-    The competitive update for recurrent primitives (docs/DESIGN.md §7); put it first in the bases, before a
+    The competitive update for recurrent primitives (docs/DESIGN.md §5); put it first in the bases, before a
     feed-forward primitives algorithm: ``class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO)``.
     """
 

@@ -1,4 +1,4 @@
-"""RecurrentInfoBottleneckEnsemblePolicy: the primitives with a recurrent cell each (docs/DESIGN.md §7).
+"""RecurrentInfoBottleneckEnsemblePolicy: the primitives with a recurrent cell each (docs/DESIGN.md §5).
 
 The API follows sb3-contrib's ``RecurrentActorCriticPolicy``: ``predict(observation, state, episode_start,
 deterministic) -> (actions, state)``, where ``state`` is ``(h, c)``, numpy arrays of shape ``(n_cells, n_envs, H)``
