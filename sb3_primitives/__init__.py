@@ -2,6 +2,7 @@
 
 from sb3_primitives.a2c import PrimitivesA2C
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.mlsh import MLSHPPO
 from sb3_primitives.option_critic import OptionCriticPPO
 from sb3_primitives.policies import (
     CnnPolicy,
@@ -30,6 +31,7 @@ __version__ = "0.2.0"
 
 __all__ = [
     "A2C",
+    "MLSHPPO",
     "PPO",
     "CnnPolicy",
     "InfoBottleneckEnsembleCnnPolicy",

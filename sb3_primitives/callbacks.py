@@ -149,6 +149,14 @@ class PrimitiveUsageCallback(BaseCallback):
         return buffer
 
     def _on_rollout_end(self) -> None:
+        from sb3_primitives.mlsh import is_mlsh_model, subpolicy_usage_statistics
+
+        if self.model is not None and is_mlsh_model(self.model):  # sub-policy usage, decision and switch rates
+            buffer: Any = cast(OnPolicyAlgorithm, self.model).rollout_buffer
+            n_subpolicies = int(getattr(self.model.policy, "n_subpolicies"))  # noqa: B009 (an int, not a Module)
+            stats = subpolicy_usage_statistics(buffer.chosen, n_subpolicies, buffer.decisions)
+            self._write(stats, "train", self.task if isinstance(self.task, str) else None, None)
+            return
         options_buffer = self._options_buffer()
         if options_buffer is not None:  # option usage (usage_k), mean option duration, redraw rate
             from sb3_primitives.option_critic import option_usage_statistics

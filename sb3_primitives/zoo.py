@@ -52,6 +52,7 @@ from sb3_primitives.a2c import PrimitivesA2C
 from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.envs import DEPRECATED_IDS as _DEPRECATED_IDS
 from sb3_primitives.envs import ENV_IDS, REPORTS_SUCCESS
+from sb3_primitives.mlsh import MLSHPPO
 from sb3_primitives.option_critic import OptionCriticPPO
 from sb3_primitives.ppo import PrimitivesPPO
 from sb3_primitives.recurrent import RecurrentPrimitivesA2C, RecurrentPrimitivesPPO
@@ -65,6 +66,7 @@ ZOO_ALGOS: dict[str, type[BaseAlgorithm]] = {
     "recurrent_primitives_ppo": RecurrentPrimitivesPPO,
     "recurrent_primitives_a2c": RecurrentPrimitivesA2C,
     "option_critic_ppo": OptionCriticPPO,
+    "mlsh_ppo": MLSHPPO,
 }
 #: the packaged yaml files (``<algo>.yml``)
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"

@@ -104,3 +104,12 @@ def test_design_doc_is_cited_by_its_path():
                 before = text[max(match.start() - 5, 0) : match.start()]
                 context = text[match.start() - 40 : match.end()]
                 assert before == "docs/" or path.name == "test_examples.py", f"{where}: {context}"
+
+
+def test_mlsh_bandits_example(tmp_path):
+    """examples/mlsh_bandits.py: meta-training, then a fresh master against flat PPO (numbers in the JSON)."""
+    _, report = run_example("mlsh_bandits", tmp_path)
+    (run,) = report["runs"]
+    assert [task["task"] for task in run["tasks"]] == [0, 1]  # a fresh master per bandit task
+    for task in run["tasks"]:
+        assert 0.0 <= task["mean_return"] <= 50.0 and sum(task["usage"][f"usage_{k}"] for k in range(2)) == 1.0

@@ -105,6 +105,8 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
     :param terminate_when_unhealthy: end the episode when the ant flips (torso z outside (0.2, 1.0))
     :param include_cfrc_ext_in_observation: append the 78 contact forces to the robot part (match the arena's setting)
     :param render_mode: None, "human", "rgb_array" or "depth_array"
+    :param task: None (the goal is drawn at every reset) or the index of the goal in ``goals`` for every episode
+        (the task interface of :mod:`sb3_primitives.mlsh.tasks`: ``num_tasks``, ``set_task``)
     :param kwargs: passed to the inner gymnasium ``AntEnv`` (e.g. ``ctrl_cost_weight``, ``healthy_z_range``)
     """
 
@@ -120,6 +122,7 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
         terminate_when_unhealthy: bool = True,
         include_cfrc_ext_in_observation: bool = False,
         render_mode: str | None = None,
+        task: int | None = None,
         **kwargs: Any,
     ) -> None:
         num_goals = check_int("num_goals", num_goals)
@@ -156,6 +159,21 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
         self.robot_obs_dim = int(self.maze_env.observation_space["observation"].shape[0])
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.robot_obs_dim + 2,), dtype=np.float64)
         self.action_space = self.maze_env.action_space
+        self.task: int | None = None
+        self.set_task(task)
+
+    @property
+    def num_tasks(self) -> int:
+        """Number of tasks (one per goal of the set)."""
+        return len(self.goals)
+
+    def set_task(self, task: int | None) -> None:
+        """
+        Fix the goal for the coming episodes (from the next reset); None: drawn at every reset.
+
+        :param task: Index into ``goals``, or None
+        """
+        self.task = check_optional(check_int, "task", task, minimum=0, maximum=len(self.goals) - 1)
 
     @property
     def ant_env(self) -> AntEnv:
@@ -177,6 +195,9 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
+        if self.task is not None and (options is None or options.get("goal_cell") is None):
+            cell = self.maze_env.maze.cell_xy_to_rowcol(self.goals[self.task])
+            options = {**(options or {}), "goal_cell": np.asarray(cell, dtype=int)}
         obs, info = self.maze_env.reset(seed=seed, options=options)
         info["goal"] = self.goal
         return self._flatten(obs), info

@@ -13,6 +13,12 @@ Observation: the 6 numbers ``(agent_x, agent_y, p0_x, p0_y, p1_x, p1_y)`` divide
 ``float32`` (MLSH feeds raw coordinates; scaling only helps the network). Actions: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
 (MLSH's order). ``info["is_success"]`` on the last step: whether the agent was ever within the radius of the correct
 point during the episode.
+
+Tasks (MLSH's meta-learning setting, ``randomizeCorrect``): by default the correct point is drawn at every reset.
+``task=j`` (or ``set_task(j)``) fixes it to point ``j`` for every coming episode while the positions are still drawn
+per episode, as in MLSH, where a task keeps its ``realgoal`` over many episodes; ``set_task(None)`` returns to the
+per-episode draw. ``num_tasks`` (= ``num_points``) and ``set_task`` form the task interface of
+:mod:`sb3_primitives.mlsh.tasks`.
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
     :param world_size: side of the square world; also the observation scale (MLSH: 400)
     :param num_points: number of observed points (paper: 2); the observation has ``2 + 2 * num_points`` entries
     :param render_mode: ``None`` or ``"rgb_array"`` (a ``(100, 100, 3)`` picture; SB3's ``make_vec_env`` asks for it)
+    :param task: None (the correct point is drawn at every reset) or the index of the correct point for every episode
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -51,6 +58,7 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         world_size: float = 400.0,
         num_points: int = 2,
         render_mode: str | None = None,
+        task: int | None = None,
     ) -> None:
         self.max_steps = check_int("max_steps", max_steps, minimum=1)
         self.num_points = check_int("num_points", num_points, minimum=1)
@@ -72,6 +80,21 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         self.correct = 0
         self.step_count = 0
         self.reached = False
+        self.task: int | None = None
+        self.set_task(task)
+
+    @property
+    def num_tasks(self) -> int:
+        """Number of tasks (one per point: which one is correct)."""
+        return self.num_points
+
+    def set_task(self, task: int | None) -> None:
+        """
+        Fix the correct point for the coming episodes (applies from the next reset).
+
+        :param task: Index of the correct point in ``[0, num_points)``, or None to draw it at every reset
+        """
+        self.task = check_optional(check_int, "task", task, minimum=0, maximum=self.num_points - 1)
 
     @property
     def pos(self) -> np.ndarray:
@@ -93,7 +116,7 @@ class MovingBanditsEnv(gym.Env[np.ndarray, np.int64]):
         super().reset(seed=seed)
         self.pos = self.start
         self.points = self.np_random.uniform(self.point_low, self.high, size=(self.num_points, 2))
-        self.correct = int(self.np_random.integers(self.num_points))
+        self.correct = int(self.np_random.integers(self.num_points)) if self.task is None else self.task
         self._goal = (float(self.points[self.correct, 0]), float(self.points[self.correct, 1]))
         self._obs_template = np.concatenate(([0.0, 0.0], self.points.ravel() / self.world_size)).astype(np.float32)
         self.step_count = 0

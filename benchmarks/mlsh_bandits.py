@@ -1,0 +1,224 @@
+"""MLSH's qualitative result on the 2D moving bandits (Frans et al. 2018, §6.1, Fig. 3).
+
+After meta-training ``MLSHPPO`` over tasks (task = which of the two points is correct, fixed for a task while the
+positions are drawn per episode), a **fresh master** on a task trains alone (sub-policies frozen: warm-up only) for a
+small budget; a **flat SB3 PPO** learner from scratch gets the same budget on the same task. Both are then evaluated
+(deterministic, ``--eval-episodes`` episodes per task); per seed the score is the mean episode return over both tasks.
+Reported: the mean over seeds with a 95% bootstrap CI, per method, and of the paired difference.
+
+    python benchmarks/mlsh_bandits.py --seeds 5 --jobs 2 --out benchmarks/results/mlsh_bandits   # ~20 min, 2 cores
+
+Meta-training here is one task at a time (MLSH's schedule for one group of workers). MLSH's own runs had 10 groups of
+MPI workers, each on its own task, sharing the sub-policy gradients at once; with one task at a time a sub-policy
+can stay unused (the master never picks it), so ``subpolicy_returns`` (return of each sub-policy alone, per task)
+is reported too.
+
+Writes ``<out>.json`` (config, per-seed numbers, summary) and ``<out>.txt`` (the summary), and ``<out>.png`` when
+matplotlib is installed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import time
+from functools import partial
+from typing import Any
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+
+from sb3_primitives.envs.bandits import MovingBanditsEnv
+from sb3_primitives.mlsh import MLSHPPO, FixedTask
+
+TASKS = (0, 1)
+
+
+def bootstrap_ci(values: np.ndarray, n_resamples: int = 10_000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile bootstrap interval of the mean."""
+    rng = np.random.default_rng(seed)
+    values = np.asarray(values, dtype=np.float64)
+    means = rng.choice(values, size=(n_resamples, len(values)), replace=True).mean(1)
+    return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
+
+
+def evaluate(model: Any, task: int, episodes: int, seed: int, force: int | None = None) -> float:
+    """
+    Mean return of deterministic episodes on ``task`` (MLSHPPO holds sub-policies through predict's state);
+    ``force=k``: sub-policy k acts throughout (the master never chooses).
+    """
+    env = make_vec_env(MovingBanditsEnv, n_envs=min(episodes, 10), seed=seed, env_kwargs=dict(task=task))
+    obs: Any = env.reset()
+    returns: list[float] = []
+    current = np.zeros(env.num_envs)
+    state = None
+    starts = np.ones(env.num_envs, dtype=bool)
+    while len(returns) < episodes:
+        if isinstance(model, MLSHPPO) and force is not None:
+            held = (np.full(env.num_envs, force), np.full(env.num_envs, 10**9))
+            actions, _ = model.predict(obs, state=held, episode_start=np.zeros(env.num_envs, dtype=bool), deterministic=True)
+        elif isinstance(model, MLSHPPO):
+            actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        else:
+            actions, _ = model.predict(obs, deterministic=True)
+        obs, rewards, dones, _ = env.step(actions)
+        current += rewards
+        for i in np.flatnonzero(dones):
+            returns.append(float(current[i]))
+            current[i] = 0.0
+        starts = dones
+    return float(np.mean(returns[:episodes]))
+
+
+def mlsh_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    return dict(
+        n_steps=50,
+        batch_size=args.batch_size,
+        master_batch_size=64,
+        n_epochs=10,
+        learning_rate=args.sub_lr,
+        master_learning_rate=args.master_lr,
+        gamma=0.99,
+        gae_lambda=0.98,
+        macro_duration=10,
+        master_random_prob=args.master_random_prob,
+        ent_coef=args.ent_coef,
+        policy_kwargs=dict(n_subpolicies=2, net_arch=[64, 64], master_net_arch=[32, 32]),
+    )
+
+
+def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
+    th.manual_seed(seed)
+    budget_rollouts = args.adapt_budget // (50 * args.n_envs)
+    out: dict[str, Any] = dict(seed=seed)
+    start = time.time()
+    env = make_vec_env(MovingBanditsEnv, n_envs=args.n_envs, seed=seed)
+    mlsh = MLSHPPO("MlpPolicy", env, warmup_time=args.warmup, train_time=args.train, seed=seed, **mlsh_kwargs(args))
+    curve = []  # mean training episode return at the end of each meta-training task (last 100 episodes)
+    for i in range(args.meta_tasks):
+        mlsh.learn(mlsh.timesteps_per_task, reset_num_timesteps=i == 0)
+        curve.append(float(np.mean([info["r"] for info in mlsh.ep_info_buffer or []])))
+    out["meta_curve"] = curve
+    # what each sub-policy does alone: return of sub-policy k on task j
+    out["subpolicy_returns"] = [[evaluate(mlsh, task, 20, seed + 2000, force=k) for task in TASKS] for k in range(2)]
+    out["meta_train_s"] = time.time() - start
+    out["meta_timesteps"] = mlsh.num_timesteps
+    # adaptation: a fresh master per task, master-only updates (warm-up) for the budget
+    mlsh.warmup_time, mlsh.train_time = budget_rollouts, 0
+    mlsh_scores, flat_scores = [], []
+    for task in TASKS:
+        mlsh.task_distribution = FixedTask(task)
+        mlsh.learn(budget_rollouts * 50 * args.n_envs)
+        mlsh_scores.append(evaluate(mlsh, task, args.eval_episodes, seed + 1000))
+        flat_env = make_vec_env(MovingBanditsEnv, n_envs=args.n_envs, seed=seed, env_kwargs=dict(task=task))
+        flat = PPO(
+            "MlpPolicy",
+            flat_env,
+            n_steps=50,
+            batch_size=args.batch_size,
+            n_epochs=10,
+            learning_rate=args.flat_lr,
+            gamma=0.99,
+            gae_lambda=0.98,
+            ent_coef=args.ent_coef,
+            policy_kwargs=dict(net_arch=[64, 64]),
+            seed=seed,
+        )
+        flat.learn(budget_rollouts * 50 * args.n_envs)
+        flat_scores.append(evaluate(flat, task, args.eval_episodes, seed + 1000))
+    out["mlsh_per_task"], out["flat_per_task"] = mlsh_scores, flat_scores
+    out["mlsh"], out["flat"] = float(np.mean(mlsh_scores)), float(np.mean(flat_scores))
+    out["total_s"] = time.time() - start
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--n-envs", type=int, default=16)
+    parser.add_argument("--meta-tasks", type=int, default=80)
+    parser.add_argument("--warmup", type=int, default=3, help="master-only updates per meta-training task")
+    parser.add_argument("--train", type=int, default=3, help="joint updates per meta-training task")
+    parser.add_argument("--adapt-budget", type=int, default=4000, help="env steps of the fresh learner per task")
+    parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--batch-size", type=int, default=200)
+    parser.add_argument("--sub-lr", type=float, default=1e-3)
+    parser.add_argument("--master-lr", type=float, default=1e-2)
+    parser.add_argument("--flat-lr", type=float, default=1e-3)
+    parser.add_argument("--ent-coef", type=float, default=0.0)
+    parser.add_argument("--master-random-prob", type=float, default=0.1)
+    parser.add_argument("--jobs", type=int, default=1, help="seeds run in parallel processes")
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", default="benchmarks/results/mlsh_bandits")
+    args = parser.parse_args(argv)
+    th.set_num_threads(args.threads)
+    if args.jobs > 1:
+        with multiprocessing.get_context("spawn").Pool(
+            args.jobs, initializer=th.set_num_threads, initargs=(args.threads,)
+        ) as pool:
+            results = pool.map(partial(run_seed, args), range(args.seeds))
+    else:
+        results = [run_seed(args, seed) for seed in range(args.seeds)]
+    for result in results:
+        print(json.dumps(result), flush=True)
+    mlsh = np.array([r["mlsh"] for r in results])
+    flat = np.array([r["flat"] for r in results])
+    summary: dict[str, Any] = dict(
+        mlsh_mean=float(mlsh.mean()),
+        mlsh_ci95=bootstrap_ci(mlsh),
+        flat_mean=float(flat.mean()),
+        flat_ci95=bootstrap_ci(flat),
+        diff_mean=float((mlsh - flat).mean()),
+        diff_ci95=bootstrap_ci(mlsh - flat),
+        mlsh_higher_in_seeds=int((mlsh > flat).sum()),
+        seeds_both_tasks_covered=int(sum((np.max(r["subpolicy_returns"], axis=0) >= 25).all() for r in results)),
+        n_seeds=len(results),
+    )
+    lines = [
+        "MLSH vs flat PPO on Primitives-MovingBandits-v0 (fixed-task adaptation, deterministic eval return, max 50)",
+        f"meta-training: {args.meta_tasks} tasks x ({args.warmup} warm-up + {args.train} joint) rollouts x "
+        f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget {args.adapt_budget} steps "
+        f"per task; {args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI",
+        f"MLSH fresh master: {summary['mlsh_mean']:.2f} [{summary['mlsh_ci95'][0]:.2f}, {summary['mlsh_ci95'][1]:.2f}]",
+        f"flat PPO (scratch): {summary['flat_mean']:.2f} [{summary['flat_ci95'][0]:.2f}, {summary['flat_ci95'][1]:.2f}]",
+        f"difference: {summary['diff_mean']:.2f} [{summary['diff_ci95'][0]:.2f}, {summary['diff_ci95'][1]:.2f}]; "
+        f"MLSH higher in {summary['mlsh_higher_in_seeds']}/{len(results)} seeds",
+        "best sub-policy alone per task (task 0, task 1) per seed: "
+        + "; ".join(str(np.max(r["subpolicy_returns"], axis=0).round(1).tolist()) for r in results)
+        + f" (both tasks covered by a sub-policy (>= 25) in {summary['seeds_both_tasks_covered']}/{len(results)} seeds)",
+    ]
+    text = "\n".join(lines)
+    print(text)
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out + ".json", "w") as f:
+        json.dump(dict(config=vars(args), command=" ".join(sys.argv), seeds=results, summary=summary), f, indent=2)
+    with open(args.out + ".txt", "w") as f:
+        f.write(text + "\n")
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return 0
+    fig, ax = plt.subplots(figsize=(4, 3))
+    for i, (name, values) in enumerate((("MLSH (fresh master)", mlsh), ("flat PPO (scratch)", flat))):
+        low, high = bootstrap_ci(values)
+        ax.bar(i, values.mean(), yerr=[[values.mean() - low], [high - values.mean()]], capsize=6, color=f"C{i}", label=name)
+        ax.scatter(np.full(len(values), i) + np.linspace(-0.15, 0.15, len(values)), values, color="k", s=10, zorder=3)
+    ax.set_xticks([0, 1], ["MLSH\n(fresh master)", "flat PPO\n(scratch)"])
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_ylabel(f"eval return after {args.adapt_budget} steps")
+    ax.set_title("Moving bandits, new task")
+    fig.tight_layout()
+    fig.savefig(args.out + ".png", dpi=120)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

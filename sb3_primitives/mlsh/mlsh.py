@@ -1,0 +1,602 @@
+"""MLSHPPO: Meta-Learning Shared Hierarchies (Frans et al., ICLR 2018) with PPO at both levels.
+
+Schedule (paper §4, Algorithm 1; openai/mlsh ``master.py``): for each task drawn from the task distribution,
+
+1. re-initialise the master (networks and optimizer state),
+2. **warm-up**: ``warmup_time`` rollouts, each followed by a PPO update of the master only (sub-policies fixed),
+3. **joint**: ``train_time`` rollouts, each followed by a PPO update of the master and of the sub-policies,
+
+then the next task. One rollout is ``n_steps`` steps of each of the ``n_envs`` envs, so a task lasts
+``timesteps_per_task = (warmup_time + train_time) * n_steps * n_envs`` steps and ``learn(n * timesteps_per_task)``
+trains over ``n`` tasks (:meth:`MLSHPPO.learn_tasks`).
+
+The master picks one of K sub-policies every ``macro_duration`` steps (and at every episode start); the master's
+transition is a decision, its reward the sum of the rewards until the next decision (``rollouts.py``). Each rollout
+starts with a decision in every env, so make ``n_steps`` a multiple of ``macro_duration`` to never cut a macro short.
+During training a decision is uniformly random with probability ``master_random_prob`` (MLSH: 0.1); the stored
+log-probability is the master's (as in MLSH), so PPO's ratio is exactly 1 before the first step.
+
+What MLSH does and this keeps: separate optimizers and learning rates (MLSH: master 1e-2, sub-policies 3e-5),
+advantages normalised per sub-policy over the rollout, each sub-policy's loss a mean over its own samples (MLSH
+splits the rollout by sub-policy, ``split_segments``). Per sub-policy gradient clipping (``max_grad_norm`` on each
+sub-policy's own gradient), SB3's value-loss coefficient, optional value clipping and ``target_kl`` are SB3's.
+MPI workers sharing a task are replaced by SB3's ``n_envs`` parallel envs. Not reproduced: MLSH's concurrent task
+groups (10 groups of workers, each on its own task with its own master and a staggered schedule, averaging the
+sub-policy gradients at once: here one task at a time, so a sub-policy the master never picks can stay unused,
+benchmarks/mlsh_bandits.py) and its observation running-mean filter (use ``VecNormalize``).
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule, explained_variance, obs_as_tensor, update_learning_rate
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
+from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
+from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
+from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
+
+SelfMLSHPPO = TypeVar("SelfMLSHPPO", bound="MLSHPPO")
+
+
+def _check_schedule(name: str, value: Any, minimum: float = 0.0, min_inclusive: bool = True) -> Any:
+    if callable(value):
+        return value
+    return check_float(name, value, minimum=minimum, min_inclusive=min_inclusive)
+
+
+def _clip_per_subpolicy(params: list[th.nn.Parameter], n: int, max_norm: float) -> th.Tensor:
+    """Clip the gradient of each sub-policy (slice k of every stacked parameter) to norm ``max_norm``."""
+    grads = [p.grad for p in params if p.grad is not None]
+    if not grads:
+        return th.zeros(n)
+    sq = th.stack([g.reshape(n, -1).square().sum(1) for g in grads]).sum(0)
+    norms = sq.sqrt()
+    scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(scale.view(n, *([1] * (g.dim() - 1))))
+    return norms
+
+
+class MLSHPPO(OnPolicyAlgorithm):
+    """
+    Meta-Learning Shared Hierarchies (Frans et al. 2018) with PPO for the master and the sub-policies.
+
+    :param policy: The policy (``"MlpPolicy"`` = :class:`~sb3_primitives.mlsh.MLSHPolicy`)
+    :param env: The environment (a task-interface env for :class:`~sb3_primitives.mlsh.tasks.UniformTasks`)
+    :param learning_rate: Learning rate of the sub-policies (constant or schedule; MLSH: 3e-5)
+    :param master_learning_rate: Learning rate of the master (MLSH: 1e-2)
+    :param n_steps: Steps per env per rollout (make it a multiple of ``macro_duration``)
+    :param batch_size: Sub-policy minibatch size
+    :param master_batch_size: Master minibatch size (over decision steps; MLSH: 64)
+    :param n_epochs: Epochs per update, both levels (MLSH: 10)
+    :param gamma: Discount of the sub-policies (per step)
+    :param gae_lambda: GAE lambda of the sub-policies
+    :param master_gamma: Discount per master decision (None: ``gamma``)
+    :param master_gae_lambda: GAE lambda of the master (None: ``gae_lambda``)
+    :param clip_range: PPO clipping (both levels; constant or schedule)
+    :param clip_range_vf: Value clipping (both levels), or None
+    :param normalize_advantage: Normalise advantages over the rollout (per sub-policy for the sub-policies)
+    :param ent_coef: Entropy coefficient of the sub-policies (MLSH: 0)
+    :param master_ent_coef: Entropy coefficient of the master (MLSH: 0)
+    :param vf_coef: Value-loss coefficient (both levels)
+    :param max_grad_norm: Gradient clipping (master; and each sub-policy separately)
+    :param macro_duration: N, steps between master decisions (MLSH bandits: 10)
+    :param warmup_time: Master-only updates per task (openai/mlsh main.py example for the bandits: 60, with 1000-step rollouts)
+    :param train_time: Joint updates per task (that example: 1; its AntBandits README line: warm-up 20, train 30)
+    :param master_random_prob: Probability of a uniformly random sub-policy at a training decision (MLSH: 0.1)
+    :param task_distribution: ``(env, rng) -> task`` called at each new task (:mod:`sb3_primitives.mlsh.tasks`);
+        None: :class:`~sb3_primitives.mlsh.tasks.UniformTasks` when the env has a task interface, else the env keeps
+        its own tasks (the master is still re-initialised every ``warmup_time + train_time`` rollouts)
+    :param target_kl: Stop an update's epochs when the sub-policies' approximate KL exceeds 1.5 x this (None: never)
+    :param stats_window_size: Episodes averaged in the rollout logs
+    :param tensorboard_log: TensorBoard folder, or None
+    :param policy_kwargs: Policy arguments (``n_subpolicies``, ``net_arch``, ``master_net_arch``, ...)
+    :param verbose: 0, 1 or 2
+    :param seed: Seed of the networks, the envs and the task draws
+    :param device: Torch device
+    :param _init_setup_model: Build the networks now
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MLSHPolicy}
+    policy: MLSHPolicy  # type: ignore[assignment]
+    rollout_buffer: MLSHRolloutBuffer
+
+    def __init__(
+        self,
+        policy: str | type[MLSHPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        master_learning_rate: float | Schedule = 1e-2,
+        n_steps: int = 200,
+        batch_size: int = 64,
+        master_batch_size: int = 64,
+        n_epochs: int = 10,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.98,
+        master_gamma: float | None = None,
+        master_gae_lambda: float | None = None,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        master_ent_coef: float = 0.0,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        macro_duration: int = 10,
+        warmup_time: int = 9,
+        train_time: int = 1,
+        master_random_prob: float = 0.1,
+        task_distribution: TaskDistribution | None = None,
+        target_kl: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
+        _check_schedule("learning_rate", learning_rate)
+        _check_schedule("master_learning_rate", master_learning_rate)
+        n_steps = check_int("n_steps", n_steps, minimum=1)
+        gamma = check_float("gamma", gamma, 0.0, 1.0)
+        gae_lambda = check_float("gae_lambda", gae_lambda, 0.0, 1.0)
+        if isinstance(getattr(env, "observation_space", None), spaces.Dict):
+            raise OptionError("MLSHPPO supports Box, Discrete, MultiDiscrete and MultiBinary observations, not Dict")
+        super().__init__(
+            policy,  # type: ignore[arg-type]
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=check_float("ent_coef", ent_coef, minimum=0.0),
+            vf_coef=check_float("vf_coef", vf_coef, minimum=0.0),
+            max_grad_norm=check_float("max_grad_norm", max_grad_norm, minimum=0.0, min_inclusive=False),
+            use_sde=False,
+            sde_sample_freq=-1,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
+        )
+        if isinstance(self.observation_space, spaces.Dict):
+            raise OptionError("MLSHPPO supports Box, Discrete, MultiDiscrete and MultiBinary observations, not Dict")
+        self.master_learning_rate = master_learning_rate
+        self.batch_size = check_int("batch_size", batch_size, minimum=2)
+        self.master_batch_size = check_int("master_batch_size", master_batch_size, minimum=2)
+        self.n_epochs = check_int("n_epochs", n_epochs, minimum=1)
+        self.master_gamma = gamma if master_gamma is None else check_float("master_gamma", master_gamma, 0.0, 1.0)
+        self.master_gae_lambda = (
+            gae_lambda if master_gae_lambda is None else check_float("master_gae_lambda", master_gae_lambda, 0.0, 1.0)
+        )
+        self.clip_range: Any = _check_schedule("clip_range", clip_range, 0.0, min_inclusive=False)
+        self.clip_range_vf: Any = (
+            None if clip_range_vf is None else _check_schedule("clip_range_vf", clip_range_vf, 0.0, False)
+        )
+        self.normalize_advantage = check_bool("normalize_advantage", normalize_advantage)
+        self.master_ent_coef = check_float("master_ent_coef", master_ent_coef, minimum=0.0)
+        self.macro_duration = check_int("macro_duration", macro_duration, minimum=1)
+        self.warmup_time = check_int("warmup_time", warmup_time, minimum=0)
+        self.train_time = check_int("train_time", train_time, minimum=0)
+        if self.warmup_time + self.train_time < 1:
+            raise OptionError(f"warmup_time + train_time must be >= 1, got {warmup_time} + {train_time}")
+        self.master_random_prob = check_float("master_random_prob", master_random_prob, 0.0, 1.0)
+        if task_distribution is not None and not callable(task_distribution):
+            raise OptionError(f"task_distribution must be None or a callable (env, rng) -> task, got {task_distribution!r}")
+        self.task_distribution = task_distribution
+        self.target_kl = check_optional(check_float, "target_kl", target_kl, minimum=0.0, min_inclusive=False)
+        if self.n_steps % self.macro_duration != 0:
+            warnings.warn(
+                f"n_steps={self.n_steps} is not a multiple of macro_duration={self.macro_duration}: every rollout starts "
+                "with a master decision, so the last macro step of each rollout is cut short",
+                stacklevel=2,
+            )
+        if self.env is not None and self.n_envs * self.n_steps <= 1:
+            raise OptionError("n_steps * n_envs must be > 1 (PPO needs minibatches of at least 2 steps)")
+        # schedule state: the task index, the rollouts done in it, the task itself
+        self.task_index = -1
+        self.current_task: Any = None
+        self._task_iteration: int | None = None  # None: start a task at the next rollout
+        self._last_chosen: np.ndarray | None = None
+        self.last_ratio_deviation: dict[str, float] = {}
+        if _init_setup_model:
+            self._setup_model()
+
+    # --- setup -----------------------------------------------------------------------------------------------------
+    def _setup_model(self) -> None:
+        self._setup_lr_schedule()
+        self.master_lr_schedule = FloatSchedule(self.master_learning_rate)
+        self.set_random_seed(self.seed)
+        self._task_rng = np.random.default_rng(self.seed)
+        self.policy_kwargs = dict(self.policy_kwargs)
+        if "macro_duration" in self.policy_kwargs:
+            raise OptionError("macro_duration is an MLSHPPO argument, not a policy_kwargs entry")
+        self.policy = self.policy_class(  # type: ignore[assignment]
+            self.observation_space,
+            self.action_space,
+            self.lr_schedule,
+            master_lr_schedule=self.master_lr_schedule,
+            macro_duration=self.macro_duration,
+            **self.policy_kwargs,
+        )
+        if not isinstance(self.policy, MLSHPolicy):
+            raise OptionError(f"MLSHPPO needs an MLSHPolicy, got {type(self.policy).__name__}")
+        self.policy = self.policy.to(self.device)
+        self.rollout_buffer = MLSHRolloutBuffer(
+            self.n_steps,
+            self.observation_space,
+            self.action_space,
+            device=self.device,
+            gamma=self.gamma,
+            gae_lambda=self.gae_lambda,
+            n_envs=self.n_envs,
+            n_subpolicies=self.policy.n_subpolicies,
+            master_gamma=self.master_gamma,
+            master_gae_lambda=self.master_gae_lambda,
+        )
+        self.clip_range = FloatSchedule(self.clip_range)
+        if self.clip_range_vf is not None:
+            self.clip_range_vf = FloatSchedule(self.clip_range_vf)
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        return ["policy", "policy.master_optimizer", "policy.sub_optimizer"], []
+
+    @property
+    def timesteps_per_task(self) -> int:
+        """Environment steps per task: ``(warmup_time + train_time) * n_steps * n_envs``."""
+        return (self.warmup_time + self.train_time) * self.n_steps * self.n_envs
+
+    @property
+    def in_warmup(self) -> bool:
+        """Whether the next update trains the master only."""
+        return self._task_iteration is None or self._task_iteration < self.warmup_time
+
+    # --- tasks -----------------------------------------------------------------------------------------------------
+    def _resolve_task_distribution(self, env: VecEnv) -> Callable[[VecEnv, np.random.Generator], Any]:
+        if self.task_distribution is not None:
+            return self.task_distribution
+        return UniformTasks() if env_num_tasks(env) is not None else keep_env_tasks
+
+    def start_task(self, env: VecEnv | None = None) -> Any:
+        """
+        Begin a new task: draw it (task distribution), reset the envs, re-initialise the master; the next
+        ``warmup_time`` updates train the master only.
+
+        :param env: The training env (default ``self.env``)
+        :return: The task
+        """
+        env = self.env if env is None else env
+        if env is None:
+            raise OptionError("start_task needs an env: set one with set_env(env)")
+        self.current_task = self._resolve_task_distribution(env)(env, self._task_rng)
+        self._last_obs = env.reset()  # type: ignore[assignment]
+        self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
+        self.policy.reset_master()
+        self.task_index += 1
+        self._task_iteration = 0
+        if self.verbose >= 2:
+            print(f"MLSH task {self.task_index}: {self.current_task!r}")
+        return self.current_task
+
+    # --- rollouts (SB3 2.9.2 OnPolicyAlgorithm.collect_rollouts, line order kept, with the master's fields) ----------
+    def collect_rollouts(
+        self,
+        env: VecEnv,
+        callback: BaseCallback,
+        rollout_buffer: RolloutBuffer,
+        n_rollout_steps: int,
+    ) -> bool:
+        """
+        Collect a rollout; start a new task first when the current one has had its ``warmup_time + train_time``
+        updates. Every env starts the rollout with a master decision.
+
+        :param env: The training environment
+        :param callback: Callback called at each step
+        :param rollout_buffer: An :class:`~sb3_primitives.mlsh.buffers.MLSHRolloutBuffer`
+        :param n_rollout_steps: Steps per env
+        :return: False if the callback stopped the rollout
+        """
+        assert isinstance(rollout_buffer, MLSHRolloutBuffer), "MLSHPPO needs an MLSHRolloutBuffer"
+        if self._task_iteration is None or self._task_iteration >= self.warmup_time + self.train_time:
+            self.start_task(env)
+        assert self._last_obs is not None, "No previous observation was provided"
+        self.policy.set_training_mode(False)
+        self.policy.macro_duration = self.macro_duration
+
+        n_steps = 0
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        chosen = th.as_tensor(
+            self._last_chosen if self._last_chosen is not None else np.zeros(env.num_envs, dtype=np.int64), device=self.device
+        )
+        remaining = th.zeros(env.num_envs, dtype=th.long, device=self.device)  # a decision in every env now
+
+        while n_steps < n_rollout_steps:
+            with th.no_grad():
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                starts = th.as_tensor(self._last_episode_starts, device=self.device)
+                out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
+            actions = out.actions.cpu().numpy()
+            chosen, remaining = out.chosen, out.remaining
+
+            clipped_actions = actions
+            if isinstance(self.action_space, spaces.Box):
+                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+
+            new_obs, rewards, dones, infos = env.step(clipped_actions)
+
+            self.num_timesteps += env.num_envs
+
+            callback.update_locals(locals())
+            if not callback.on_step():
+                return False
+
+            self._update_info_buffer(infos, dones)
+            n_steps += 1
+
+            if isinstance(self.action_space, spaces.Discrete):
+                actions = actions.reshape(-1, 1)
+
+            # timeouts: each level bootstraps with its own value of the terminal observation (SB3 issue #633)
+            master_rewards = np.array(rewards, dtype=np.float32)
+            for idx, done in enumerate(dones):
+                if (
+                    done
+                    and infos[idx].get("terminal_observation") is not None
+                    and infos[idx].get("TimeLimit.truncated", False)
+                ):
+                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+                    with th.no_grad():
+                        terminal_value = self.policy.subpolicy_values(terminal_obs, chosen[idx : idx + 1])[0]
+                        terminal_master_value = self.policy.master_values(terminal_obs)[0]
+                    rewards[idx] += self.gamma * terminal_value.item()
+                    master_rewards[idx] += self.master_gamma * terminal_master_value.item()
+
+            rollout_buffer.add(
+                self._last_obs,  # type: ignore[arg-type]
+                actions,
+                rewards,
+                self._last_episode_starts,  # type: ignore[arg-type]
+                out.values,
+                out.log_prob,
+                chosen=out.chosen,
+                decision=out.decided,
+                master_value=out.master_values,
+                master_log_prob=out.master_log_prob,
+                master_reward=master_rewards,
+            )
+            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_episode_starts = dones
+
+        with th.no_grad():
+            new_obs_tensor = obs_as_tensor(new_obs, self.device)  # type: ignore[arg-type]
+            values = self.policy.subpolicy_values(new_obs_tensor, chosen)
+            master_values = self.policy.master_values(new_obs_tensor)
+
+        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+        rollout_buffer.compute_master_returns_and_advantage(last_values=master_values, dones=dones)
+        self._last_chosen = chosen.cpu().numpy()
+        stats = subpolicy_usage_statistics(rollout_buffer.chosen, self.policy.n_subpolicies, rollout_buffer.decisions)
+        for key, value in stats.items():
+            if key != "n_steps":
+                self.logger.record(f"mlsh/{key}", value)
+
+        callback.update_locals(locals())
+
+        callback.on_rollout_end()
+
+        return True
+
+    # --- update (SB3 2.9.2 PPO.train, line order kept, once for the master and once for the sub-policies) ---------
+    def _ppo_epochs(self, level: str) -> dict[str, float]:
+        clip_range = self.clip_range(self._current_progress_remaining)
+        clip_range_vf = None
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)
+        master = level == "master"
+        optimizer = self.policy.master_optimizer if master else self.policy.sub_optimizer
+        params = self.policy.master_parameters() if master else self.policy.subpolicy_parameters()
+        ent_coef = self.master_ent_coef if master else self.ent_coef
+        k = self.policy.n_subpolicies
+        entropy_losses, pg_losses, value_losses, clip_fractions, approx_kl_divs = [], [], [], [], []
+        max_deviation = 0.0
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            batches = (
+                self.rollout_buffer.get_master(self.master_batch_size, self.normalize_advantage)
+                if master
+                else self.rollout_buffer.get(self.batch_size, self.normalize_advantage)
+            )
+            for data in batches:
+                entropy: th.Tensor | None
+                if isinstance(data, MasterRolloutBufferSamples):
+                    values, log_prob, entropy = self.policy.evaluate_master(data.observations, data.chosen)
+                    weights = th.full_like(log_prob, 1.0 / len(log_prob))
+                else:
+                    actions = data.actions
+                    if isinstance(self.action_space, spaces.Discrete):
+                        actions = actions.long().flatten()
+                    values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions, data.chosen)
+                    # each sub-policy's loss is a mean over its own samples (MLSH's split_segments)
+                    counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
+                    weights = 1.0 / counts[data.chosen]
+                advantages = data.advantages
+
+                ratio = th.exp(log_prob - data.old_log_prob)
+                max_deviation = max(max_deviation, (ratio - 1).abs().max().item())
+
+                policy_loss_1 = advantages * ratio
+                policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
+                policy_loss = -(th.min(policy_loss_1, policy_loss_2) * weights).sum()
+
+                pg_losses.append(policy_loss.item())
+                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+
+                if clip_range_vf is None:
+                    values_pred = values
+                else:
+                    values_pred = data.old_values + th.clamp(values - data.old_values, -clip_range_vf, clip_range_vf)
+                value_loss = ((data.returns - values_pred).square() * weights).sum()
+                value_losses.append(value_loss.item())
+
+                entropy_loss = (log_prob * weights).sum() if entropy is None else -(entropy * weights).sum()
+                entropy_losses.append(entropy_loss.item())
+
+                loss = policy_loss + ent_coef * entropy_loss + self.vf_coef * value_loss
+
+                with th.no_grad():
+                    log_ratio = log_prob - data.old_log_prob
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping ({level}) at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+
+                optimizer.zero_grad()
+                loss.backward()
+                if master:
+                    th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+                else:
+                    _clip_per_subpolicy(params, k, self.max_grad_norm)
+                optimizer.step()
+            if not continue_training:
+                break
+        self.last_ratio_deviation[level] = max_deviation
+        return dict(
+            entropy_loss=float(np.mean(entropy_losses)) if entropy_losses else float("nan"),
+            policy_gradient_loss=float(np.mean(pg_losses)) if pg_losses else float("nan"),
+            value_loss=float(np.mean(value_losses)) if value_losses else float("nan"),
+            approx_kl=float(np.mean(approx_kl_divs)) if approx_kl_divs else float("nan"),
+            clip_fraction=float(np.mean(clip_fractions)) if clip_fractions else float("nan"),
+        )
+
+    def train(self) -> None:
+        """One update: the master always; the sub-policies too once the task's warm-up is over (MLSH)."""
+        self.policy.set_training_mode(True)
+        warmup = self.in_warmup
+        self._update_learning_rate(self.policy.sub_optimizer)
+        master_lr = self.master_lr_schedule(self._current_progress_remaining)
+        update_learning_rate(self.policy.master_optimizer, master_lr)
+        self.logger.record("train/master_learning_rate", master_lr)
+
+        master_logs = self._ppo_epochs("master")
+        for key, value in master_logs.items():
+            self.logger.record(f"train/master_{key}", value)
+        decisions = self.rollout_buffer.decisions.reshape(-1)
+        self.logger.record(
+            "train/master_explained_variance",
+            explained_variance(
+                self.rollout_buffer.master_values.reshape(-1)[decisions],
+                self.rollout_buffer.master_returns.reshape(-1)[decisions],
+            ),
+        )
+        if not warmup:
+            sub_logs = self._ppo_epochs("subpolicies")
+            for key, value in sub_logs.items():
+                self.logger.record(f"train/{key}", value)
+            self.logger.record(
+                "train/explained_variance",
+                explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten()),
+            )
+        self._n_updates += self.n_epochs
+        assert self._task_iteration is not None
+        self._task_iteration += 1
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", self.clip_range(self._current_progress_remaining))
+        self.logger.record("mlsh/task_index", self.task_index)
+        self.logger.record("mlsh/warmup", float(warmup))
+        if isinstance(self.current_task, (int, float, np.integer, np.floating)):
+            self.logger.record("mlsh/task", float(self.current_task))
+
+    # --- learning and acting ---------------------------------------------------------------------------------------
+    def _setup_learn(
+        self,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        reset_num_timesteps: bool = True,
+        tb_log_name: str = "run",
+        progress_bar: bool = False,
+    ) -> tuple[int, BaseCallback]:
+        if reset_num_timesteps:
+            self._task_iteration = None  # a new task at the first rollout
+        return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
+
+    def learn(
+        self: SelfMLSHPPO,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "MLSHPPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfMLSHPPO:
+        """
+        SB3's ``learn``; ``total_timesteps = n * timesteps_per_task`` trains over ``n`` tasks. With
+        ``reset_num_timesteps=True`` the first rollout starts a new task; with False the current task goes on.
+        """
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    def learn_tasks(self: SelfMLSHPPO, n_tasks: int, **kwargs: Any) -> SelfMLSHPPO:
+        """
+        Train over ``n_tasks`` tasks (each: master reset, ``warmup_time`` master-only updates, ``train_time`` joint).
+
+        :param n_tasks: Number of tasks
+        :param kwargs: Passed to :meth:`learn`
+        """
+        n_tasks = check_int("n_tasks", n_tasks, minimum=1)
+        return self.learn(n_tasks * self.timesteps_per_task, **kwargs)
+
+    def predict(  # type: ignore[override]
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: MLSHState | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, MLSHState]:
+        """
+        Actions, holding each env's sub-policy for ``macro_duration`` steps.
+
+        :param observation: Observation(s)
+        :param state: ``(chosen, remaining)`` per env from the previous call, or None (every env chooses now)
+        :param episode_start: Whether each env starts an episode (forces a choice)
+        :param deterministic: Mode of both levels
+        :return: The actions and the next state
+        """
+        return self.policy.predict(observation, state, episode_start, deterministic, macro_duration=self.macro_duration)  # type: ignore[arg-type]
+
+
+def is_mlsh_model(model: BaseAlgorithm) -> bool:
+    """Whether ``model`` is an :class:`MLSHPPO` (its rollout buffer has ``chosen`` / ``decisions``)."""
+    return isinstance(model, MLSHPPO)
+
+
+__all__ = ["MLSHPPO", "SelfMLSHPPO", "is_mlsh_model"]

@@ -1,0 +1,303 @@
+"""MLSHPPO (sb3_primitives.mlsh): schedule, two-level buffer, predict state, save/load, task interface."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.checks import OptionError
+from sb3_primitives.envs.bandits import MovingBanditsEnv
+from sb3_primitives.mlsh import (
+    MLSHPPO,
+    FixedTask,
+    MLSHPolicy,
+    MLSHRolloutBuffer,
+    UniformTasks,
+    env_num_tasks,
+    subpolicy_usage_statistics,
+)
+
+
+def _bandits(n_envs: int = 2, seed: int = 0, **kwargs: Any) -> VecEnv:
+    return make_vec_env(MovingBanditsEnv, n_envs=n_envs, seed=seed, env_kwargs=kwargs)
+
+
+def _model(env: VecEnv | None = None, **kwargs: Any) -> MLSHPPO:
+    params: dict[str, Any] = dict(
+        n_steps=10, batch_size=10, master_batch_size=4, n_epochs=2, macro_duration=5, warmup_time=1, train_time=1
+    )
+    params.update(kwargs)
+    params.setdefault("policy_kwargs", dict(n_subpolicies=3, net_arch=[16], master_net_arch=[16]))
+    return MLSHPPO("MlpPolicy", env if env is not None else _bandits(), seed=0, **params)
+
+
+def _flat(params) -> th.Tensor:
+    return th.cat([p.detach().reshape(-1).clone() for p in params])
+
+
+def _force_master_counter(policy: MLSHPolicy) -> list[int]:
+    """Make the master choose ``call_index % K`` at every call (deterministic), so a re-choice is visible."""
+    calls: list[int] = []
+    original = policy.master_forward
+
+    def master_forward(obs):
+        logits, values = original(obs)
+        forced = th.full_like(logits, -100.0)
+        forced[:, len(calls) % policy.n_subpolicies] = 100.0
+        calls.append(len(calls))
+        return forced, values
+
+    policy.master_forward = master_forward  # type: ignore[method-assign]
+    return calls
+
+
+def test_predict_holds_subpolicy_for_macro_duration():
+    model = _model(macro_duration=2)
+    _force_master_counter(model.policy)
+    obs = model.env.reset()
+    state, chosen = None, []
+    for step in range(5):
+        _, state = model.predict(obs, state=state, episode_start=np.zeros(2, dtype=bool), deterministic=True)
+        chosen.append(state[0].copy())
+        assert (state[1] == (1 if step % 2 == 0 else 0)).all()  # steps the sub-policy still acts
+    # K = 3, a choice at steps 0, 2, 4 (call index % 3 = 0, 2, 1), held in between
+    assert [int(c[0]) for c in chosen] == [0, 0, 2, 2, 1]
+    # an episode start forces a choice in that env only (call 5: 5 % 3 = 2)
+    _, state = model.predict(obs, state=state, episode_start=np.array([True, False]), deterministic=True)
+    assert state[0].tolist() == [2, 1] and state[1].tolist() == [1, 0]
+    # no state: every env chooses now
+    _, state = model.predict(obs, deterministic=True)
+    assert state[1].tolist() == [1, 1]
+
+
+@pytest.mark.filterwarnings("ignore:n_steps=20 is not a multiple")
+def test_rollout_decisions_at_boundaries_and_episode_starts():
+    env = _bandits(n_envs=2, max_steps=7)  # episodes not aligned with the macro steps
+    model = _model(env, n_steps=20, macro_duration=3)
+    model.learn(20 * 2)
+    buffer = model.rollout_buffer
+    # after train() the fields are flattened: rebuild (n_steps, n_envs) from a fresh rollout instead
+    model._task_iteration = 0
+    model.collect_rollouts(model.env, model._init_callback(None), buffer, n_rollout_steps=20)
+    starts, decisions, chosen = buffer.episode_starts > 0, buffer.decisions, buffer.chosen
+    assert chosen.shape == (20, 2) and chosen.dtype == np.int64
+    for e in range(2):
+        since = None
+        for t in range(20):
+            expected = t == 0 or starts[t, e] or since == 3
+            assert decisions[t, e] == expected, (t, e)
+            since = 1 if expected else since + 1
+            if not expected:
+                assert chosen[t, e] == chosen[t - 1, e]
+
+
+def test_master_reset_per_task():
+    model = _model(warmup_time=1, train_time=1)
+    resets = []
+    original = model.policy.reset_master
+
+    def reset_master():
+        resets.append(_flat(model.policy.master_parameters()))
+        original()
+
+    model.policy.reset_master = reset_master
+    model.learn_tasks(3)
+    assert model.task_index == 2 and len(resets) == 3
+    # the master was trained within each task and re-initialised at the next one
+    trained = _flat(model.policy.master_parameters())
+    model.start_task()
+    fresh = _flat(model.policy.master_parameters())
+    assert not th.allclose(trained, fresh)
+    assert len(model.policy.master_optimizer.state) == 0  # a fresh optimizer too
+
+
+def test_warmup_updates_only_master():
+    model = _model(warmup_time=2, train_time=1)
+    sub0, master0 = _flat(model.policy.subpolicy_parameters()), _flat(model.policy.master_parameters())
+    model.learn(2 * model.n_steps * model.n_envs)  # the two warm-up updates
+    assert model.in_warmup is False
+    assert th.equal(_flat(model.policy.subpolicy_parameters()), sub0)
+    assert not th.equal(_flat(model.policy.master_parameters()), master0)
+    assert len(model.policy.sub_optimizer.state) == 0
+    model.learn(model.n_steps * model.n_envs, reset_num_timesteps=False)  # the joint update
+    assert not th.equal(_flat(model.policy.subpolicy_parameters()), sub0)
+
+
+@pytest.mark.parametrize("env_id", ["bandits", "Pendulum-v1"])
+def test_ppo_ratio_is_one_at_lr_zero(env_id):
+    env = _bandits() if env_id == "bandits" else make_vec_env(env_id, n_envs=2, seed=0)
+    model = _model(env, learning_rate=0.0, master_learning_rate=0.0, warmup_time=0, train_time=1)
+    before = _flat(model.policy.subpolicy_parameters())
+    model.learn(model.n_steps * model.n_envs)
+    assert model.last_ratio_deviation["master"] == pytest.approx(0.0, abs=1e-6)
+    assert model.last_ratio_deviation["subpolicies"] == pytest.approx(0.0, abs=1e-6)
+    # the master was re-initialised at the task start, the sub-policies are unchanged at lr 0
+    assert th.equal(_flat(model.policy.subpolicy_parameters()), before)
+
+
+def test_master_gae_over_decisions():
+    space = gym.spaces.Box(0, 1, (1,))
+    buffer = MLSHRolloutBuffer(4, space, gym.spaces.Discrete(2), "cpu", n_envs=1, master_gamma=0.5, master_gae_lambda=1.0)
+    for t, (reward, decided, value) in enumerate([(1.0, 1, 2.0), (0.0, 0, 0.0), (1.0, 1, 4.0), (1.0, 0, 0.0)]):
+        buffer.add(
+            np.zeros((1, 1)), np.zeros((1, 1)), np.array([reward]), np.array([t == 0]), th.zeros(1), th.zeros(1),
+            chosen=th.zeros(1), decision=th.tensor([bool(decided)]), master_value=th.tensor([value]),
+            master_log_prob=th.zeros(1), master_reward=np.array([reward]),
+        )  # fmt: skip
+    buffer.compute_master_returns_and_advantage(th.tensor([8.0]), np.array([False]))
+    # decision 2: R = 1 + 1 = 2, A = 2 + 0.5 * 8 - 4 = 2; decision 0: R = 1 + 0, A = 1 + 0.5 * 4 - 2 + 0.5 * 2 = 2
+    assert buffer.master_advantages[:, 0].tolist() == [2.0, 0.0, 2.0, 0.0]
+    assert buffer.master_returns[:, 0].tolist() == [4.0, 0.0, 6.0, 0.0]
+
+
+def test_save_load(tmp_path):
+    model = _model()
+    model.learn_tasks(1)
+    obs = model.env.reset()
+    actions, state = model.predict(obs, deterministic=True)
+    path = tmp_path / "mlsh.zip"
+    model.save(path)
+    loaded = MLSHPPO.load(path, env=_bandits())
+    for a, b in zip(model.policy.state_dict().values(), loaded.policy.state_dict().values(), strict=True):
+        assert th.equal(a, b)
+    assert loaded.macro_duration == model.macro_duration and loaded.policy.n_subpolicies == 3
+    loaded_actions, loaded_state = loaded.predict(obs, deterministic=True)
+    np.testing.assert_array_equal(actions, loaded_actions)
+    for a, b in zip(state, loaded_state, strict=True):
+        np.testing.assert_array_equal(a, b)
+    for _ in range(7):  # the held sub-policies stay identical too
+        actions, state = model.predict(obs, state=state, deterministic=True)
+        loaded_actions, loaded_state = loaded.predict(obs, state=loaded_state, deterministic=True)
+        np.testing.assert_array_equal(actions, loaded_actions)
+    loaded.learn_tasks(1)  # both optimizers were restored and training goes on
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(macro_duration=0), "macro_duration"),
+        (dict(warmup_time=-1), "warmup_time"),
+        (dict(warmup_time=0, train_time=0), "warmup_time \\+ train_time"),
+        (dict(master_random_prob=1.5), "master_random_prob"),
+        (dict(master_learning_rate=-1.0), "master_learning_rate"),
+        (dict(batch_size=1), "batch_size"),
+        (dict(task_distribution="uniform"), "task_distribution"),
+        (dict(policy_kwargs=dict(n_subpolicies=0)), "n_subpolicies"),
+        (dict(policy_kwargs=dict(macro_duration=3)), "macro_duration"),
+        (dict(policy_kwargs=dict(net_arch=[16, -1])), "net_arch"),
+    ],
+)
+def test_bad_arguments(kwargs, match):
+    with pytest.raises(OptionError, match=match):
+        _model(**kwargs)
+
+
+def test_bad_predict_state_and_spaces():
+    model = _model()
+    obs = model.env.reset()
+    with pytest.raises(OptionError, match="state"):
+        model.predict(obs, state=(np.zeros(3, dtype=np.int64), np.zeros(3, dtype=np.int64)))
+    with pytest.raises(OptionError, match="chosen"):
+        model.predict(obs, state=(np.array([0, 5]), np.zeros(2, dtype=np.int64)))
+    dict_env = make_vec_env(
+        lambda: gym.wrappers.TransformObservation(
+            MovingBanditsEnv(), lambda o: {"x": o}, gym.spaces.Dict({"x": MovingBanditsEnv().observation_space})
+        )
+    )
+    with pytest.raises(OptionError, match="Dict"):
+        MLSHPPO("MlpPolicy", dict_env)
+    with pytest.warns(UserWarning, match="multiple of macro_duration"):
+        _model(n_steps=12)
+
+
+def test_bandits_task_interface():
+    env = MovingBanditsEnv(task=1)
+    assert env.num_tasks == 2
+    points = []
+    for seed in range(5):
+        _, info = env.reset(seed=seed)
+        assert info["correct_point"] == 1 and env.correct == 1
+        points.append(env.points.copy())
+    assert not np.allclose(points[0], points[1])  # positions still drawn per episode
+    env.set_task(None)
+    assert {MovingBanditsEnv().reset(seed=s)[1]["correct_point"] for s in range(20)} == {0, 1}
+    # default draws unchanged by the task interface: the same seed gives the same points with or without a task
+    a, b = MovingBanditsEnv(), MovingBanditsEnv(task=0)
+    a.reset(seed=3), b.reset(seed=3)
+    np.testing.assert_array_equal(a.points, b.points)
+    with pytest.raises(OptionError, match="task"):
+        env.set_task(2)
+    vec = _bandits(n_envs=3)
+    assert env_num_tasks(vec) == 2
+    rng = np.random.default_rng(0)
+    task = UniformTasks()(vec, rng)
+    assert vec.get_attr("task") == [task] * 3
+    assert FixedTask(0)(vec, rng) == 0 and vec.get_attr("task") == [0] * 3
+    with pytest.raises(OptionError, match="tasks"):
+        UniformTasks(tasks=[5])(vec, rng)
+
+
+def test_antmaze_task_interface():
+    pytest.importorskip("gymnasium_robotics")
+    from sb3_primitives.envs.antmaze import AntCrossMazeEnv
+
+    env = AntCrossMazeEnv(num_goals=3, task=2)
+    assert env.num_tasks == 3
+    for seed in range(3):
+        env.reset(seed=seed)
+        np.testing.assert_allclose(env.goal, env.goals[2])
+    with pytest.raises(OptionError, match="task"):
+        env.set_task(3)
+    env.close()
+
+
+def test_subpolicy_usage_statistics():
+    chosen = np.array([[0, 1], [0, 1], [1, 1], [1, 0]])
+    decisions = np.array([[True, True], [False, False], [True, False], [False, True]])
+    stats = subpolicy_usage_statistics(chosen, 2, decisions)
+    assert stats["usage_0"] == 0.375 and stats["usage_1"] == 0.625
+    assert stats["usage_entropy"] == pytest.approx(-(0.375 * np.log(0.375) + 0.625 * np.log(0.625)))
+    assert stats["decision_rate"] == 0.5 and stats["switch_rate"] == 1.0  # both later choices switched
+    assert all(isinstance(v, float) for v in stats.values())
+    with pytest.raises(ValueError, match="chosen"):
+        subpolicy_usage_statistics(np.array([0, 2]), 2)
+
+
+def test_learning_fixed_task():
+    """A single sub-policy on one fixed task learns like PPO (seeded; deterministic return measured 28.3 / 50 at
+    16k steps; a random policy gets ~1)."""
+    env = _bandits(n_envs=16, task=0)
+    model = MLSHPPO(
+        "MlpPolicy", env, n_steps=50, batch_size=200, learning_rate=1e-3, warmup_time=0, train_time=1000,
+        master_random_prob=0.0, task_distribution=FixedTask(0), seed=0,
+        policy_kwargs=dict(n_subpolicies=1, net_arch=[64, 64]),
+    )  # fmt: skip
+    model.learn(16_000)
+    eval_env = _bandits(n_envs=10, seed=1000, task=0)
+    obs, state, starts = eval_env.reset(), None, np.ones(10, dtype=bool)
+    total = np.zeros(10)
+    for _ in range(50):  # one episode per env
+        actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+        obs, rewards, starts, _ = eval_env.step(actions)
+        total += rewards
+    assert starts.all() and total.mean() > 14.0
+
+
+def test_usage_callback(tmp_path):
+    """The package's usage callback records sub-policy usage and the decision / switch rates per rollout."""
+    from sb3_primitives.callbacks import PrimitiveUsageCallback
+    from sb3_primitives.usage import load_usage
+
+    model = _model()
+    callback = PrimitiveUsageCallback(log_dir=str(tmp_path))
+    model.learn(40, callback=callback)  # 2 envs x 10 steps per rollout
+    records = load_usage(str(tmp_path / "primitive_usage.jsonl"))
+    assert len(records) == 2 and all(r["phase"] == "train" for r in records)
+    assert sum(records[-1][f"usage_{k}"] for k in range(3)) == pytest.approx(1.0)
+    assert 0.0 < records[-1]["decision_rate"] <= 1.0
