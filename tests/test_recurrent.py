@@ -38,35 +38,56 @@ def box_env(n_envs: int = 2, seed: int = 0):
 
 @pytest.mark.parametrize("rnn_type", ["gru", "lstm"])
 def test_batched_rnn_cell_matches_torch(rnn_type: str):
-    """Each slice computes PyTorch's GRUCell / LSTMCell, and the state is zeroed before an episode-starting step."""
+    """Each slice computes PyTorch's GRUCell / LSTMCell, the state is zeroed before an episode-starting step, and the
+    hand-written backward gives autograd's gradients (inputs, initial states, every weight)."""
     th.manual_seed(0)
     n, s, t, f, h = 2, 3, 5, 4, 6
-    cell = BatchedRNNCell(n, f, h, rnn_type)
-    torch_cells = [(th.nn.GRUCell if rnn_type == "gru" else th.nn.LSTMCell)(f, h) for _ in range(n)]
+    cell = BatchedRNNCell(n, f, h, rnn_type).double()
+    torch_cells = [(th.nn.GRUCell if rnn_type == "gru" else th.nn.LSTMCell)(f, h).double() for _ in range(n)]
     with th.no_grad():
         for i, tc in enumerate(torch_cells):
             tc.weight_ih.copy_(cell.weight_ih[i].T)
             tc.weight_hh.copy_(cell.weight_hh[i].T)
             tc.bias_ih.copy_(cell.bias_ih[i])
             tc.bias_hh.copy_(cell.bias_hh[i])
-    x = th.randn(n, s, t, f)
-    h0, c0 = th.randn(n, s, h), th.randn(n, s, h)
-    starts = th.zeros(s, t)
+    x = th.randn(n, s, t, f, dtype=th.float64, requires_grad=True)
+    h0 = th.randn(n, s, h, dtype=th.float64, requires_grad=True)
+    c0 = th.randn(n, s, h, dtype=th.float64, requires_grad=True)
+    starts = th.zeros(s, t, dtype=th.float64)
     starts[1, 2] = 1.0  # sequence 1 starts an episode at step 2
     out, (h_last, c_last) = cell(x, (h0, c0), starts)
+    weights = [th.randn_like(out), th.randn_like(h_last), th.randn_like(c_last)]
+    loss = (out * weights[0]).sum() + (h_last * weights[1]).sum() + (c_last * weights[2]).sum()
+    grads = th.autograd.grad(loss, [x, h0, c0, cell.weight_ih, cell.weight_hh, cell.bias_ih, cell.bias_hh])
+
+    reference_loss = th.zeros((), dtype=th.float64)
+    outs, lasts, cells = [], [], []
     for i, tc in enumerate(torch_cells):
-        hi, ci = h0[i].clone(), c0[i].clone()
+        hi, ci = h0[i], c0[i]
+        steps = []
         for step in range(t):
             keep = (1 - starts[:, step]).unsqueeze(1)
             if rnn_type == "gru":
                 hi = tc(x[i, :, step], hi * keep)
             else:
                 hi, ci = tc(x[i, :, step], (hi * keep, ci * keep))
-            th.testing.assert_close(out[i, :, step], hi, rtol=1e-5, atol=1e-5)
-        th.testing.assert_close(h_last[i], hi, rtol=1e-5, atol=1e-5)
-        if rnn_type == "lstm":
-            th.testing.assert_close(c_last[i], ci, rtol=1e-5, atol=1e-5)
-    th.testing.assert_close(c_last, c0) if rnn_type == "gru" else None
+            steps.append(hi)
+        outs.append(th.stack(steps, 1))
+        lasts.append(hi)
+        cells.append(ci)
+    reference = th.stack(outs), th.stack(lasts), th.stack(cells)
+    for value, expected in zip((out, h_last, c_last), reference, strict=True):
+        th.testing.assert_close(value, expected, rtol=1e-10, atol=1e-10)
+    for weight, value in zip(weights, reference, strict=True):
+        reference_loss = reference_loss + (value * weight).sum()
+    params = [[getattr(tc, name) for tc in torch_cells] for name in ("weight_ih", "weight_hh", "bias_ih", "bias_hh")]
+    flat = [p for group in params for p in group]
+    reference_grads = th.autograd.grad(reference_loss, [x, h0, c0, *flat])
+    for got, expected in zip(grads[:3], reference_grads[:3], strict=True):
+        th.testing.assert_close(got, expected, rtol=1e-8, atol=1e-10)
+    for j, got in enumerate(grads[3:]):  # the stacked weights against each cell's (transposed) gradient
+        expected = th.stack(reference_grads[3 + n * j : 3 + n * (j + 1)])
+        th.testing.assert_close(got, expected.transpose(1, 2) if expected.dim() == 3 else expected, rtol=1e-8, atol=1e-10)
 
 
 @pytest.mark.parametrize("selection", SELECTION_MODES)

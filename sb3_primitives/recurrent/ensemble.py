@@ -50,33 +50,110 @@ class BatchedRNNCell(nn.Module):
         :return: the hidden states of every step ``(n, S, T, H)`` and the last state
         """
         n, s, t, f = inputs.shape
-        gates_x = th.baddbmm(self.bias_ih.unsqueeze(1), inputs.reshape(n, s * t, f), self.weight_ih)
-        # unbound once (a slice per step would make each step's backward zero-fill a full-size gradient)
-        steps = gates_x.view(n, s, t, -1).unbind(2)
-        keeps = (1.0 - episode_starts).unbind(1)
-        hidden, cell = state
-        outputs = []
-        for x_t, keep in zip(steps, keeps, strict=True):
-            keep = keep.view(1, s, 1)
-            hidden = hidden * keep
-            gates_h = th.baddbmm(self.bias_hh.unsqueeze(1), hidden, self.weight_hh)
-            if self.rnn_type == "gru":
-                x_r, x_z, x_n = x_t.chunk(3, dim=-1)
-                h_r, h_z, h_n = gates_h.chunk(3, dim=-1)
-                reset = th.sigmoid(x_r + h_r)
-                update = th.sigmoid(x_z + h_z)
-                new = th.tanh(x_n + reset * h_n)
-                hidden = new + update * (hidden - new)  # (1 - u) * n + u * h
-            else:
-                cell = cell * keep
-                i, f_, g, o = (x_t + gates_h).chunk(4, dim=-1)
-                cell = th.sigmoid(f_) * cell + th.sigmoid(i) * th.tanh(g)
-                hidden = th.sigmoid(o) * th.tanh(cell)
-            outputs.append(hidden)
-        return th.stack(outputs, dim=2), (hidden, cell)
+        gates_x = th.baddbmm(self.bias_ih.unsqueeze(1), inputs.reshape(n, s * t, f), self.weight_ih).view(n, s, t, -1)
+        keeps = (1.0 - episode_starts).to(gates_x.dtype)
+        outputs, hidden, cell = _Recurrence.apply(
+            gates_x, state[0], state[1], self.weight_hh, self.bias_hh, keeps, self.rnn_type == "gru"
+        )
+        return outputs, (hidden, cell)
 
     def extra_repr(self) -> str:
         return f"n={self.n}, input_size={self.input_size}, hidden_size={self.hidden_size}, rnn_type={self.rnn_type!r}"
+
+
+class _Recurrence(th.autograd.Function):
+    """
+    The time loop of :class:`BatchedRNNCell` with a hand-written backward. Autograd through a per-step
+    ``h @ W_hh`` computes and accumulates a full ``(n, H, G * H)`` weight gradient at every step (measured: half of
+    the training time of 4 LSTM primitives on MiniGrid); here the backward loop only propagates ``dh`` / ``dc`` and
+    the weight gradient is one batched product over all steps. Equations: PyTorch's ``GRUCell`` / ``LSTMCell``
+    (tests/test_recurrent.py compares values and gradients with them).
+    """
+
+    @staticmethod
+    def forward(
+        ctx: Any,
+        gates_x: th.Tensor,  # (n, S, T, G * H): input projections with their bias
+        h0: th.Tensor,
+        c0: th.Tensor,
+        weight_hh: th.Tensor,
+        bias_hh: th.Tensor,
+        keeps: th.Tensor,  # (S, T): 0.0 where a step starts an episode (the state is zeroed before it)
+        is_gru: bool,
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        s = gates_x.shape[1]
+        hidden_size = h0.shape[-1]
+        hidden, cell = h0, c0
+        previous: list[Any] = []  # per step: h (GRU) or (h, c) (LSTM) after the episode-start reset
+        activations: list[tuple[th.Tensor, ...]] = []
+        outputs = []
+        for x_t, keep in zip(gates_x.unbind(2), keeps.unbind(1), strict=True):
+            keep = keep.view(1, s, 1)
+            hidden = hidden * keep
+            gates_h = th.baddbmm(bias_hh.unsqueeze(1), hidden, weight_hh)
+            if is_gru:
+                reset_update = th.sigmoid(x_t[..., : 2 * hidden_size] + gates_h[..., : 2 * hidden_size])
+                reset, update = reset_update.split(hidden_size, dim=-1)
+                h_n = gates_h[..., 2 * hidden_size :]
+                new = th.tanh(x_t[..., 2 * hidden_size :] + reset * h_n)
+                previous.append(hidden)
+                activations.append((reset, update, new, h_n))
+                hidden = new + update * (hidden - new)  # (1 - u) * n + u * h
+            else:
+                cell = cell * keep
+                gates = x_t + gates_h
+                ifo = th.sigmoid(th.cat([gates[..., : 2 * hidden_size], gates[..., 3 * hidden_size :]], dim=-1))
+                i, f, o = ifo.split(hidden_size, dim=-1)
+                g = th.tanh(gates[..., 2 * hidden_size : 3 * hidden_size])
+                previous.append((hidden, cell))
+                cell = f * cell + i * g
+                tanh_cell = th.tanh(cell)
+                activations.append((i, f, g, o, tanh_cell))
+                hidden = o * tanh_cell
+            outputs.append(hidden)
+        ctx.is_gru, ctx.previous, ctx.activations = is_gru, previous, activations
+        ctx.save_for_backward(weight_hh, keeps)
+        return th.stack(outputs, dim=2), hidden, cell
+
+    @staticmethod
+    def backward(ctx: Any, d_outputs: th.Tensor, d_hidden: th.Tensor, d_cell: th.Tensor) -> tuple[Any, ...]:
+        weight_hh, keeps = ctx.saved_tensors
+        weight_t = weight_hh.transpose(1, 2)
+        n, s, t, hidden_size = d_outputs.shape
+        dh, dc = d_hidden.clone(), d_cell.clone()
+        d_outs = d_outputs.unbind(2)
+        d_gates_x, d_gates_h, h_previous = [], [], []
+        for step in reversed(range(t)):
+            keep = keeps[:, step].view(1, s, 1)
+            dh = dh + d_outs[step]
+            if ctx.is_gru:
+                reset, update, new, h_n = ctx.activations[step]
+                h_prev = ctx.previous[step]
+                d_new = dh * (1.0 - update) * (1.0 - new * new)  # through tanh
+                d_update = dh * (h_prev - new) * update * (1.0 - update)
+                d_reset = d_new * h_n * reset * (1.0 - reset)
+                d_gates_x.append(th.cat([d_reset, d_update, d_new], dim=-1))
+                d_h_side = th.cat([d_reset, d_update, d_new * reset], dim=-1)
+                dh_prev = dh * update + th.bmm(d_h_side, weight_t)
+            else:
+                i, f, g, o, tanh_cell = ctx.activations[step]
+                h_prev, c_prev = ctx.previous[step]
+                dc = dc + dh * o * (1.0 - tanh_cell * tanh_cell)
+                d_i, d_f, d_g = dc * g * i * (1.0 - i), dc * c_prev * f * (1.0 - f), dc * i * (1.0 - g * g)
+                d_h_side = th.cat([d_i, d_f, d_g, dh * tanh_cell * o * (1.0 - o)], dim=-1)
+                d_gates_x.append(d_h_side)
+                dh_prev = th.bmm(d_h_side, weight_t)
+                dc = dc * f * keep
+            d_gates_h.append(d_h_side)
+            h_previous.append(h_prev)
+            dh = dh_prev * keep
+        d_gates_x.reverse()
+        d_gates_h.reverse()
+        h_previous.reverse()
+        d_h_all = th.stack(d_gates_h, dim=2).reshape(n, s * t, -1)
+        d_weight_hh = th.bmm(th.stack(h_previous, dim=2).reshape(n, s * t, hidden_size).transpose(1, 2), d_h_all)
+        d_bias_hh = d_h_all.sum(1)
+        return th.stack(d_gates_x, dim=2), dh, dc, d_weight_hh, d_bias_hh, None, None
 
 
 class RecurrentPrimitiveEnsemble(PrimitiveEnsemble):
