@@ -76,10 +76,14 @@ def main_recurrent(args: argparse.Namespace) -> None:
         "K=4 GRU (default)": (RecurrentPrimitivesPPO, dict(n_primitives=4, rnn_hidden_size=h)),
     }  # fmt: skip
     for env_id in args.envs:
-        results = {name: recurrent_fps(algo, env_id, args.timesteps, args.n_envs, args.seed, kwargs)
-                   for name, (algo, kwargs) in variants.items()}  # fmt: skip
+        # every variant --repeats times, in alternating order, best of the repeats (robust to bursts of load)
+        results: dict[str, float] = {}
+        for _ in range(args.repeats):
+            for name, (algo, kwargs) in variants.items():
+                value = recurrent_fps(algo, env_id, args.timesteps, args.n_envs, args.seed, kwargs)
+                results[name] = max(results.get(name, 0.0), value)
         stock = results["RecurrentPPO (LSTM)"]
-        print(f"\n{env_id} (recurrent, hidden {h})\n{'policy':<26}{'fps':>9}{'vs RecurrentPPO':>17}")
+        print(f"\n{env_id} (recurrent, hidden {h}, best of {args.repeats})\n{'policy':<26}{'fps':>9}{'vs RecurrentPPO':>17}")
         for name, value in results.items():
             print(f"{name:<26}{value:>9.0f}{value / stock:>17.2f}")
         ratio = results["K=4 LSTM, pi/vf cells"] / stock
@@ -96,6 +100,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--recurrent", action="store_true", help="RecurrentPPO vs RecurrentPrimitivesPPO")
     parser.add_argument("--hidden", type=int, default=128, help="recurrent cell size (--recurrent)")
+    parser.add_argument("--repeats", type=int, default=2, help="measurements per variant, best kept (--recurrent)")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
     print(f"sb3-primitives {sb3_primitives.__version__}, stable-baselines3 {sb3.__version__}, torch {th.__version__}, "
