@@ -20,6 +20,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 import sb3_primitives
 from sb3_primitives.evaluation import SuccessResult, evaluate_success
+from sb3_primitives.experiments import definitions as experiment_defs
 
 
 def parser(description: str, timesteps: int, eval_episodes: int, seeds: Sequence[int] = (0,)) -> argparse.ArgumentParser:
@@ -85,23 +86,12 @@ def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, dete
 
 
 def minigrid_policy_kwargs(n_primitives: int | None, smoke: bool) -> dict[str, Any]:
-    """The MiniGrid model (appendix C): the shared-vocabulary mission GRU + CNN extractor, one per primitive."""
-    from sb3_primitives.envs import MiniGridFeaturesExtractor
-
-    size = 16 if smoke else 64  # paper: 128 (embedding, GRU); smaller here for CPU budgets (``--timesteps`` scale)
-    kwargs: dict[str, Any] = dict(
-        features_extractor_class=MiniGridFeaturesExtractor,
-        features_extractor_kwargs=dict(embedding_dim=size, gru_hidden=size),
-        net_arch=[64],
-    )
-    if n_primitives is not None:
-        kwargs.update(n_primitives=n_primitives, latent_dim=16)
-    return kwargs
+    """The MiniGrid model (appendix C; ``sb3_primitives.experiments.definitions``), narrower under ``--smoke``."""
+    return experiment_defs.minigrid_policy_kwargs(n_primitives, size=16 if smoke else 64)
 
 
-#: Appendix C (MiniGrid, also Four-rooms): A2C, RMSprop, lr 7e-4, gamma 0.99, GAE 0.95, entropy 0.01, vf 0.5, clip 0.5.
-#: The batch of 64 frames = ``n_envs * n_steps`` = 8 x 8.
-A2C_PAPER = dict(learning_rate=7e-4, n_steps=8, gamma=0.99, gae_lambda=0.95, ent_coef=0.01, vf_coef=0.5, max_grad_norm=0.5)
+#: Appendix C (MiniGrid, also Four-rooms), from ``sb3_primitives.experiments.definitions`` (the harness's settings).
+A2C_PAPER = experiment_defs.A2C_PAPER
 
 
 def a2c(env: VecEnv, seed: int, policy_kwargs: dict[str, Any], primitives: bool, verbose: int = 0, **kwargs: Any) -> Any:

@@ -20,6 +20,7 @@ import stable_baselines3 as sb3
 from _common import Timer, evaluate, fmt, make_env, mean_std, parse, parser, write_json
 
 import sb3_primitives
+from sb3_primitives.experiments.definitions import PPO_BANDITS
 
 ENV_ID = "Primitives-MovingBandits-v0"
 
@@ -30,16 +31,8 @@ def main() -> None:
     p.add_argument("--n-points", type=int, default=5, help="checkpoints along training (default %(default)s)")
     args = parse(p)
     n_points = 1 if args.smoke else args.n_points
-    ppo = dict(
-        learning_rate=args.learning_rate,
-        n_steps=32 if args.smoke else 256,
-        batch_size=64,
-        n_epochs=10,
-        gamma=0.99,
-        ent_coef=0.0,
-        vf_coef=1.0,
-        max_grad_norm=0.5,
-    )
+    # appendix D's PPO (sb3_primitives.experiments.definitions.PPO_BANDITS, the harness's settings)
+    ppo = dict(PPO_BANDITS, learning_rate=args.learning_rate, n_steps=32 if args.smoke else PPO_BANDITS["n_steps"])
     print(f"Moving bandits: 2 primitives (PPO) vs flat PPO, {args.timesteps} frames, seeds {args.seeds}")
     report: dict = {"timesteps": args.timesteps, "runs": []}
     final: dict[str, list[float]] = {"primitives": [], "flat": []}

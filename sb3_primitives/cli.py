@@ -1,6 +1,7 @@
 """
 The ``sb3-primitives`` command: ``train`` (a front over rl-zoo3's training, :mod:`sb3_primitives.zoo`), ``eval`` (the
-paper's success rate, both acting modes) and ``plot`` (from :mod:`sb3_primitives.plots`).
+paper's success rate, both acting modes), ``plot`` (from :mod:`sb3_primitives.plots`) and ``reproduce`` (the paper's
+experiments, :mod:`sb3_primitives.experiments`).
 
 ``train`` has one implementation, rl-zoo3's ``ExperimentManager`` (through
 :class:`~sb3_primitives.zoo.PrimitivesExperimentManager`): the yaml (``sb3_primitives/hyperparams/<algo>.yml``, see
@@ -935,6 +936,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.set_defaults(func=run_eval)
 
     register_plot_cli(subparsers)  # `plot` (sb3_primitives.plots)
+    from sb3_primitives.experiments.cli import register_reproduce_cli  # `reproduce` (sb3_primitives.experiments)
+
+    register_reproduce_cli(subparsers)
     return parser
 
 

@@ -1,0 +1,571 @@
+"""Self-describing, resumable runs of (experiment, method, seed), on a local process pool or on Ray.
+
+One run trains its phases in chunks of ``eval_freq`` frames. Every chunk starts from the checkpoint on disk (SB3
+``load``: parameters, optimizer state, step counter), on freshly made training envs seeded from (seed, phase, chunk),
+with every random generator reseeded from the same numbers; it ends with an evaluation, a new checkpoint and an
+atomically replaced ``state.json``. So an interrupted run (Ctrl-C, a crash, a lost machine) continues from its last
+chunk and gives the same files as an uninterrupted one; the price is that the training episodes restart at each
+chunk boundary (the cut episode's last rollout is bootstrapped as usual). A run folder
+``<out>/<experiment>/<method>/seed_<seed>/`` holds:
+
+- ``config.json``: the experiment's definition, the method, the seed and the protocol (a rerun with another
+  configuration into the same folder is refused);
+- ``versions.json``: Python / library versions, the git commit, the host (written at every (re)start);
+- ``state.json`` and ``checkpoints/`` (the latest chunk's model and each finished phase's final model; not committed);
+- ``curve.csv``: every evaluation (phase, frames in the phase, total frames, success rate with its Wilson interval,
+  mean return, usage per primitive);
+- ``result.json``, written last (a finished run is skipped on a rerun): per phase the frames, frames to the
+  threshold, whether it was reached, the final success rate with its 95 % Wilson interval, zero-shot evaluations;
+  ``scores`` (the keys the report aggregates);
+- ``timing.json`` (wall-clock seconds: the one file that differs between two runs of the same seed) and, for a
+  failed run, ``error.txt``.
+
+Evaluation: ``n_eval_episodes`` episodes split over ``n_eval_envs`` envs, seeded per phase (every evaluation of a
+phase sees the same env seeds), acting as in training by default (the paper's metric).
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib
+import io
+import json
+import os
+import platform
+import shutil
+import socket
+import subprocess
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import stable_baselines3 as sb3
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_primitives.checks import OptionError, check_choice, check_int, check_optional
+from sb3_primitives.evaluation import evaluate_success
+from sb3_primitives.experiments.definitions import (
+    METHODS,
+    PPO_MLSH,
+    PPO_OPTION_CRITIC,
+    Experiment,
+    Method,
+    Protocol,
+    check_methods,
+    get_experiment,
+    minigrid_policy_kwargs,
+)
+
+_TRAIN, _EVAL, _MODEL = 0, 1, 2
+CHECKPOINTS = "checkpoints"
+
+
+def derived_seed(*parts: int) -> int:
+    """:return: A seed in ``[0, 2**31)`` from integers (``numpy.random.SeedSequence``: distinct tuples, distinct seeds)"""
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] % (2**31))
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """
+    One run.
+
+    :param experiment: The experiment's definition
+    :param method: A name of :data:`~sb3_primitives.experiments.definitions.METHODS`
+    :param seed: The seed
+    :param protocol: Budget and evaluation protocol
+    """
+
+    experiment: Experiment
+    method: str
+    seed: int
+    protocol: Protocol
+
+    def __post_init__(self) -> None:
+        check_methods(self.experiment, [self.method])
+        check_int("seed", self.seed, minimum=0)
+
+    def folder(self, out: str | os.PathLike) -> Path:
+        return Path(out) / self.experiment.name / self.method / f"seed_{self.seed}"
+
+    def config(self) -> dict[str, Any]:
+        """:return: What the run's results depend on (``config.json``)"""
+        return json.loads(
+            json.dumps(
+                dict(
+                    experiment=self.experiment.to_dict(),
+                    method=asdict(METHODS[self.method]),
+                    seed=self.seed,
+                    protocol=asdict(self.protocol),
+                ),
+                default=str,
+            )
+        )
+
+
+def make_specs(
+    experiment: str | Experiment, methods: Sequence[str] | None, seeds: Sequence[int], protocol: Protocol
+) -> list[RunSpec]:
+    """:return: One :class:`RunSpec` per (method, seed); methods default to the experiment's ``default_methods``"""
+    exp = get_experiment(experiment) if isinstance(experiment, str) else experiment
+    methods = check_methods(exp, list(exp.default_methods) if methods is None else list(methods))
+    if isinstance(seeds, (str, int)) or not len(seeds):
+        raise OptionError(f"seeds must be a non-empty list of integers >= 0, got {seeds!r}")
+    seeds = [check_int("seeds", s, minimum=0) for s in seeds]
+    if len(set(seeds)) != len(seeds):
+        raise OptionError(f"seeds must not repeat, got {list(seeds)}")
+    return [RunSpec(exp, method, seed, protocol) for method in methods for seed in seeds]
+
+
+# ---------------------------------------------------------------------------------------------------------------- models
+
+
+def _algo_class(experiment: Experiment, method: Method) -> type[BaseAlgorithm]:
+    import sb3_primitives
+
+    ppo = experiment.algo == "ppo"
+    if method.family == "primitives":
+        return sb3_primitives.PPO if ppo else sb3_primitives.A2C
+    if method.family == "recurrent":
+        return sb3_primitives.RecurrentPrimitivesPPO if ppo else sb3_primitives.RecurrentPrimitivesA2C
+    if method.family == "option_critic":
+        return sb3_primitives.OptionCriticPPO
+    if method.family == "mlsh":
+        return sb3_primitives.MLSHPPO
+    return sb3.PPO if ppo else sb3.A2C
+
+
+def _new_model(spec: RunSpec, phase_index: int, env: VecEnv) -> BaseAlgorithm:
+    experiment, method = spec.experiment, METHODS[spec.method]
+    phase = experiment.phases[phase_index]
+    k = phase.n_primitives or experiment.n_primitives
+    if method.family in ("primitives", "recurrent"):
+        base = minigrid_policy_kwargs(k) if experiment.minigrid else dict(experiment.policy_kwargs, n_primitives=k)
+        policy_kwargs = dict(base, **method.policy_kwargs)
+    else:
+        policy_kwargs = minigrid_policy_kwargs(None) if experiment.minigrid else dict(experiment.flat_policy_kwargs)
+        if method.family == "option_critic":
+            policy_kwargs["n_options"] = k
+        if method.family == "mlsh":
+            policy_kwargs["n_subpolicies"] = k
+    hyperparams = dict(experiment.hyperparams)
+    if method.family == "option_critic" and experiment.algo != "ppo":
+        hyperparams = dict(PPO_OPTION_CRITIC)
+    if method.family == "mlsh":
+        hyperparams = dict(PPO_MLSH)
+    hyperparams.update(spec.protocol.hyperparams)
+    policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
+    cls = _algo_class(experiment, method)
+    return cls(
+        policy,
+        env,
+        seed=derived_seed(spec.seed, _MODEL, phase_index),
+        policy_kwargs=policy_kwargs,
+        device="cpu",
+        **hyperparams,
+    )
+
+
+def _enter_phase(spec: RunSpec, phase_index: int, folder: Path, env: VecEnv) -> BaseAlgorithm:
+    """The phase's first model: new, or made from its start phase's final model (the method's entry)."""
+    from sb3_primitives.transfer import combine, transfer_to_env
+
+    experiment, method = spec.experiment, METHODS[spec.method]
+    phase = experiment.phases[phase_index]
+    entry = method.entry(phase)
+    if entry == "new":
+        return _new_model(spec, phase_index, env)
+    start = experiment.start_of(phase_index)
+    assert start is not None
+    path = folder / CHECKPOINTS / f"final_{experiment.phases[start].name}.zip"
+    cls = _algo_class(experiment, method)
+    if entry == "continue":
+        return cls.load(path, env=env, device="cpu")
+    model = cls.load(path, device="cpu")
+    if entry == "transfer":
+        return transfer_to_env(model, env)
+    if entry == "copy":
+        return combine(model, model, env=env)
+    assert phase.copies is not None
+    return transfer_to_env(model, env, primitives=list(phase.copies))
+
+
+def _train_env(spec: RunSpec, phase_index: int, chunk: int) -> tuple[VecEnv, int]:
+    phase = spec.experiment.phases[phase_index]
+    seed = derived_seed(spec.seed, _TRAIN, phase_index, chunk)
+    env = make_vec_env(phase.env_id, n_envs=spec.experiment.n_envs, seed=seed, env_kwargs=spec.protocol.env_kwargs)
+    return env, seed
+
+
+def _evaluate(spec: RunSpec, model: BaseAlgorithm, phase_index: int, env_id: str, target: int = 0) -> dict[str, Any]:
+    """The protocol's evaluation on ``env_id``: the same env seeds for every evaluation of the phase."""
+    seed = derived_seed(spec.seed, _EVAL, phase_index, target)
+    protocol = spec.protocol
+    env = make_vec_env(env_id, n_envs=protocol.n_eval_envs, seed=seed, env_kwargs=protocol.env_kwargs)
+    try:
+        model.set_random_seed(seed)
+        result = evaluate_success(model, env, n_episodes=protocol.n_eval_episodes, deterministic=protocol.deterministic)
+    finally:
+        env.close()
+    keys = ("success_rate", "ci_low", "ci_high", "n_episodes", "mean_reward", "mean_length", "usage")
+    return {key: value for key, value in result.to_dict().items() if key in keys}
+
+
+# ----------------------------------------------------------------------------------------------------------------- files
+
+
+def _write_json(path: Path, payload: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def _read_json(path: Path) -> Any:
+    return json.loads(path.read_text())
+
+
+CURVE_FIELDS = ("phase", "env_id", "frames", "total_frames", "success_rate", "ci_low", "ci_high", "mean_reward", "usage")
+
+
+def _write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=CURVE_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: json.dumps(row[k]) if k == "usage" else row[k] for k in CURVE_FIELDS})
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(buffer.getvalue())
+    os.replace(tmp, path)
+
+
+def _save_model(model: BaseAlgorithm, path: Path) -> None:
+    tmp = path.with_name(path.stem + ".tmp.zip")
+    model.save(tmp)
+    os.replace(tmp, path)
+
+
+def _git(*args: str) -> str | None:
+    try:
+        root = Path(__file__).resolve().parents[2]
+        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10, check=True)
+        return out.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def versions() -> dict[str, Any]:
+    """:return: Versions of Python and the libraries, the git commit (and whether the tree had changes), the host"""
+    import gymnasium
+    import sb3_contrib
+
+    import sb3_primitives
+
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return dict(
+        python=platform.python_version(),
+        platform=platform.platform(),
+        host=socket.gethostname(),
+        sb3_primitives=sb3_primitives.__version__,
+        stable_baselines3=sb3.__version__,
+        sb3_contrib=sb3_contrib.__version__,
+        torch=th.__version__,
+        gymnasium=gymnasium.__version__,
+        numpy=np.__version__,
+        git_commit=_git("rev-parse", "HEAD"),
+        git_dirty=None if status is None else bool(status),
+    )
+
+
+# ------------------------------------------------------------------------------------------------------------------- run
+
+
+class ConfigMismatch(OptionError):
+    """A run folder holds a run of another configuration."""
+
+
+def run_status(spec: RunSpec, out: str | os.PathLike) -> str:
+    """:return: ``"finished"``, ``"interrupted"`` (a state to continue from) or ``"new"``"""
+    folder = spec.folder(out)
+    if (folder / "result.json").is_file():
+        return "finished"
+    return "interrupted" if (folder / "state.json").is_file() else "new"
+
+
+def _check_config(folder: Path, config: dict[str, Any]) -> None:
+    path = folder / "config.json"
+    if not path.is_file():
+        return
+    old = _read_json(path)
+    if old != config:
+        keys = sorted(k for k in set(old) | set(config) if old.get(k) != config.get(k))
+        raise ConfigMismatch(
+            f"{folder} holds a run of another configuration (differs in {', '.join(keys)}): "
+            "use another --out, or delete that folder to start it again"
+        )
+
+
+def run_one(
+    spec: RunSpec,
+    out: str | os.PathLike,
+    on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
+    verbose: int = 0,
+) -> dict[str, Any]:
+    """
+    Run (or finish, or skip) one run; its files are described in the module docstring.
+
+    :param spec: The run
+    :param out: The results folder (shared storage when the runs are spread over machines)
+    :param on_checkpoint: Called with the state after every checkpoint (tests interrupt a run there)
+    :param verbose: Print one line per evaluation
+    :return: The run's ``result.json`` content
+    """
+    th.set_num_threads(1)
+    folder = spec.folder(out)
+    config = spec.config()
+    _check_config(folder, config)
+    if (folder / "result.json").is_file():
+        return _read_json(folder / "result.json")
+    (folder / CHECKPOINTS).mkdir(parents=True, exist_ok=True)
+    _write_json(folder / "config.json", config)
+    _write_json(folder / "versions.json", versions())
+    state_path = folder / "state.json"
+    state: dict[str, Any] = (
+        _read_json(state_path)
+        if state_path.is_file()
+        else dict(
+            phase=0, chunk=0, checkpoint=None, phase_start_timesteps=0, phase_frames=0, frames_done=0, curve=[], phases=[]
+        )
+    )
+    timing_path = folder / "timing.json"
+    timing = _read_json(timing_path) if timing_path.is_file() else dict(seconds=0.0, restarts=-1)
+    timing["restarts"] += 1
+    started = time.perf_counter()
+
+    def save_state() -> None:
+        _write_json(state_path, state)
+        _write_curve(folder / "curve.csv", state["curve"])
+        _write_json(timing_path, dict(timing, seconds=timing["seconds"] + time.perf_counter() - started))
+
+    def record(model: BaseAlgorithm, phase_index: int) -> dict[str, Any]:
+        phase = spec.experiment.phases[phase_index]
+        result = _evaluate(spec, model, phase_index, phase.env_id)
+        row = dict(
+            phase=phase.name,
+            env_id=phase.env_id,
+            frames=state["phase_frames"],
+            total_frames=state["frames_done"] + state["phase_frames"],
+            **{k: result[k] for k in CURVE_FIELDS[4:]},
+        )
+        state["curve"].append(row)
+        if verbose:
+            print(
+                f"[{spec.experiment.name} {spec.method} seed {spec.seed}] {phase.name} {row['frames']:>9d} frames: "
+                f"success {row['success_rate']}"
+            )
+        return row
+
+    experiment = spec.experiment
+    while state["phase"] < len(experiment.phases):
+        index = state["phase"]
+        phase = experiment.phases[index]
+        budget = max(round(spec.protocol.budget * phase.budget_scale), 1)
+        if state["checkpoint"] is None:  # enter the phase
+            env, _ = _train_env(spec, index, 0)
+            model = _enter_phase(spec, index, folder, env)
+            path = folder / CHECKPOINTS / f"p{index}_c0.zip"
+            _save_model(model, path)
+            state.update(checkpoint=path.name, chunk=0, phase_start_timesteps=int(model.num_timesteps), phase_frames=0)
+            record(model, index)
+            env.close()
+            save_state()
+        rows = [row for row in state["curve"] if row["phase"] == phase.name]
+
+        def reached(rows: list[dict[str, Any]] = rows, phase: Any = phase) -> bool:
+            rate = rows[-1]["success_rate"]
+            return phase.threshold is not None and rate is not None and rate >= phase.threshold
+
+        while state["phase_frames"] < budget and not (phase.stop_at_threshold and reached()):
+            chunk = state["chunk"]
+            env, seed = _train_env(spec, index, chunk + 1)
+            model = _algo_class(experiment, METHODS[spec.method]).load(
+                folder / CHECKPOINTS / state["checkpoint"], env=env, device="cpu"
+            )
+            model.set_random_seed(seed)
+            model.learn(min(spec.protocol.eval_freq, budget - state["phase_frames"]), reset_num_timesteps=False)
+            env.close()
+            state["phase_frames"] = int(model.num_timesteps) - state["phase_start_timesteps"]
+            rows.append(record(model, index))
+            path = folder / CHECKPOINTS / f"p{index}_c{chunk + 1}.zip"
+            _save_model(model, path)
+            old = folder / CHECKPOINTS / state["checkpoint"]
+            state.update(checkpoint=path.name, chunk=chunk + 1)
+            save_state()
+            old.unlink(missing_ok=True)
+            if on_checkpoint is not None:
+                on_checkpoint(state)
+        # the phase's end: its final model, zero-shot evaluations, its result
+        final = folder / CHECKPOINTS / f"final_{phase.name}.zip"
+        model = _algo_class(experiment, METHODS[spec.method]).load(folder / CHECKPOINTS / state["checkpoint"], device="cpu")
+        zero_shot = {
+            env_id: _evaluate(spec, model, index, env_id, target) for target, env_id in enumerate(phase.evaluate_on, 1)
+        }
+        hits = [row["frames"] for row in rows if phase.threshold is not None and (row["success_rate"] or 0) >= phase.threshold]
+        last = rows[-1]
+        state["phases"].append(
+            dict(
+                name=phase.name,
+                env_id=phase.env_id,
+                entry=METHODS[spec.method].entry(phase),
+                budget=budget,
+                frames=state["phase_frames"],
+                threshold=phase.threshold,
+                reached=None if phase.threshold is None else bool(hits),
+                frames_to_threshold=hits[0] if hits else None,
+                final={k: last[k] for k in CURVE_FIELDS[4:]},
+                zero_shot=zero_shot,
+                n_evaluations=len(rows),
+            )
+        )
+        last_checkpoint = folder / CHECKPOINTS / state["checkpoint"]
+        tmp = final.with_name(final.stem + ".tmp.zip")
+        shutil.copyfile(last_checkpoint, tmp)  # copy, then the state, then delete: a crash in between redoes this end
+        os.replace(tmp, final)
+        state.update(
+            phase=index + 1, checkpoint=None, chunk=0, frames_done=state["frames_done"] + state["phase_frames"], phase_frames=0
+        )
+        save_state()
+        last_checkpoint.unlink(missing_ok=True)
+
+    scores: dict[str, float | None] = {}
+    for result in state["phases"]:
+        scores[result["name"]] = result["final"]["success_rate"]
+        for env_id, evaluation in result["zero_shot"].items():
+            scores[f"{result['name']}->{env_id}"] = evaluation["success_rate"]
+    payload = dict(
+        experiment=experiment.name,
+        method=spec.method,
+        seed=spec.seed,
+        budget=spec.protocol.budget,
+        phases=state["phases"],
+        total_frames=state["frames_done"],
+        scores=scores,
+        frames={result["name"]: result["frames"] for result in state["phases"]},
+    )
+    _write_json(folder / "result.json", payload)
+    (folder / "error.txt").unlink(missing_ok=True)
+    return payload
+
+
+# -------------------------------------------------------------------------------------------------------------- backends
+
+
+def _run_spec(spec: RunSpec, out: str) -> dict[str, Any]:
+    """One run in a worker (process pool or Ray task): never raises; a failure is written to ``error.txt``."""
+    import sb3_primitives  # noqa: F401  (registers the paper's envs in the worker)
+
+    folder = spec.folder(out)
+    before = run_status(spec, out)
+    try:
+        run_one(spec, out)
+        return dict(folder=str(folder), status="skipped" if before == "finished" else "finished", before=before)
+    except Exception as error:  # one run's crash loses nothing else
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / "error.txt").write_text(traceback.format_exc())
+        return dict(folder=str(folder), status="failed", before=before, error=f"{type(error).__name__}: {error}")
+
+
+BACKENDS = ("local", "ray")
+
+
+def run_all(
+    specs: Sequence[RunSpec],
+    out: str | os.PathLike,
+    n_jobs: int = 1,
+    backend: str = "local",
+    address: str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """
+    Run every spec (finished ones are skipped, interrupted ones continue).
+
+    :param specs: The runs
+    :param out: The results folder (for Ray on several machines: storage every node sees at the same path)
+    :param n_jobs: Local backend: parallel processes (1: in this process)
+    :param backend: ``"local"`` (a process pool) or ``"ray"`` (one task per run)
+    :param address: Ray: the cluster's address (``ray.init(address=...)``; None: a running ``ray.init`` of this
+        process, else a local instance)
+    :param progress: Called with each run's outcome as it ends
+    :return: One outcome per run (``folder``, ``status``: finished / skipped / failed, ``error``)
+    """
+    backend = check_choice("backend", backend, BACKENDS)
+    n_jobs = check_int("n_jobs", n_jobs, minimum=1)
+    address = check_optional(_check_str, "address", address)
+    if backend == "local" and address is not None:
+        raise OptionError("address is a Ray option: use backend='ray' with it")
+    if not specs:
+        raise OptionError("specs must name at least one run")
+    out = str(out)
+    Path(out).mkdir(parents=True, exist_ok=True)
+    outcomes: list[dict[str, Any]] = []
+
+    def done(outcome: dict[str, Any]) -> None:
+        outcomes.append(outcome)
+        if progress is not None:
+            progress(outcome)
+
+    if backend == "ray":
+        try:
+            ray = importlib.import_module("ray")  # optional: the extra sb3-primitives[ray]
+        except ImportError as error:
+            raise OptionError("backend='ray' needs Ray: pip install 'sb3-primitives[ray]'") from error
+        if not ray.is_initialized():
+            ray.init(address=address, ignore_reinit_error=True)
+        task = ray.remote(num_cpus=1)(_run_spec)
+        pending = [task.remote(spec, out) for spec in specs]
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            done(ray.get(ready[0]))
+    elif n_jobs == 1:
+        for spec in specs:
+            done(_run_spec(spec, out))
+    else:
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
+            futures = [pool.submit(_run_spec, spec, out) for spec in specs]
+            try:
+                for future in as_completed(futures):
+                    done(future.result())
+            except KeyboardInterrupt:  # the runs keep their last checkpoints; a rerun continues them
+                for future in futures:
+                    future.cancel()
+                raise
+    order = {str(spec.folder(out)): i for i, spec in enumerate(specs)}
+    return sorted(outcomes, key=lambda o: order[o["folder"]])
+
+
+def _check_str(name: str, value: Any) -> str:
+    if not isinstance(value, str) or not value:
+        raise OptionError(f"{name} must be a non-empty string, got {value!r}")
+    return value
+
+
+__all__ = [
+    "BACKENDS",
+    "ConfigMismatch",
+    "RunSpec",
+    "derived_seed",
+    "make_specs",
+    "run_all",
+    "run_one",
+    "run_status",
+    "versions",
+]
