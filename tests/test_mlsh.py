@@ -176,6 +176,8 @@ def test_save_load(tmp_path):
         loaded_actions, loaded_state = loaded.predict(obs, state=loaded_state, deterministic=True)
         np.testing.assert_array_equal(actions, loaded_actions)
     loaded.learn_tasks(1)  # both optimizers were restored and training goes on
+    without_env = MLSHPPO.load(path)  # as SB3: loadable without an env, to predict
+    np.testing.assert_array_equal(without_env.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 
 @pytest.mark.parametrize(

@@ -178,7 +178,8 @@ class MLSHPPO(OnPolicyAlgorithm):
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
-        if isinstance(self.observation_space, spaces.Dict):
+        # (no observation space yet when SB3's load builds the model without an env)
+        if isinstance(getattr(self, "observation_space", None), spaces.Dict):
             raise OptionError("MLSHPPO supports Box, Discrete, MultiDiscrete and MultiBinary observations, not Dict")
         self.master_learning_rate = master_learning_rate
         self.batch_size = check_int("batch_size", batch_size, minimum=2)
