@@ -1,0 +1,10 @@
+#!/bin/bash
+# The reproduction runs of this folder (issue 13), resumable: rerunning this script continues them.
+# 5 seeds, primitives vs the flat transfer baseline, success over 500 episodes on 10 envs (stochastic), 2 CPU cores.
+set -e
+cd "$(dirname "$0")/../../.."
+OUT=benchmarks/results/reproduction
+sb3-primitives reproduce bandits --methods primitives flat_transfer --seeds 0 1 2 3 4 \
+    --budget 100000 --eval-freq 25000 --out $OUT --n-jobs 2
+sb3-primitives reproduce fourrooms_continual --methods primitives flat_transfer --seeds 0 1 2 3 4 \
+    --budget 100000 --eval-freq 25000 --out $OUT --n-jobs 2
