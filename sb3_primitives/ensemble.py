@@ -195,6 +195,7 @@ class StackedExtractor(nn.Module):
 ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX = -10.0, 2.0
 GATING_MODES = ("information", "learned")
 VALUE_INPUTS = ("features", "features_and_latent")
+ENCODER_MEANS = ("linear", "trunk")
 PRIMITIVE_ROLES = ("primitive", "decoder", "value", "gate")
 
 
@@ -286,6 +287,9 @@ class PrimitiveEnsemble(nn.Module):
     :param value_input: What each value trunk reads: ``"features"`` (the primitive's features, as SB3's critic) or
         ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C; ``mu_k`` rather
         than the sample ``z_k`` so that ``V_k(s)`` does not depend on the encoder noise). The latter unfuses the trunks
+    :param encoder_mean: ``"linear"`` (``mu_k`` is a linear layer on the policy trunk) or ``"trunk"`` (``mu_k`` is the
+        policy trunk's last hidden layer itself, so ``d`` is its width; only the log-std has a layer of its own). With
+        ``"trunk"``, one primitive without information terms is SB3's policy plus the encoder noise
     """
 
     def __init__(
@@ -308,6 +312,7 @@ class PrimitiveEnsemble(nn.Module):
         encoder_log_std_init: float = 0.0,
         encoder_init_gain: float = 0.01,
         value_input: str = "features",
+        encoder_mean: str = "linear",
     ) -> None:
         super().__init__()
         k, d = n_primitives, latent_dim
@@ -316,6 +321,14 @@ class PrimitiveEnsemble(nn.Module):
         self.share_primitive_trunk = share_primitive_trunk
         self.gating, self.temperature = gating, float(temperature)
         self.value_input = value_input
+        if encoder_mean not in ENCODER_MEANS:
+            raise ValueError(f"encoder_mean must be one of {ENCODER_MEANS}, got {encoder_mean!r}")
+        if encoder_mean == "trunk" and (not pi_arch or pi_arch[-1] != d):
+            raise ValueError(
+                f"encoder_mean='trunk' makes the policy trunk's last hidden layer the mean of z: it needs a policy trunk "
+                f"whose last layer has latent_dim={d} units, got net_arch pi={pi_arch}"
+            )
+        self.encoder_mean = encoder_mean
         self._axes: dict[str, PrimitiveAxis | None] = {}
         # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a
         # shared trunk (then it belongs to no primitive).
@@ -339,7 +352,9 @@ class PrimitiveEnsemble(nn.Module):
             vf_net = BatchedMLP(k, trunk_in + value_extra, vf_arch, activation_fn)
             self.vf_net = self._add("vf_net", vf_net, PrimitiveAxis(0))
             pi_out, vf_out = self.pi_net.out_features, self.vf_net.out_features
-        self.encoder = self._add("encoder", BatchedLinear(k, pi_out, 2 * d), PrimitiveAxis(0))  # [mean, log-std]
+        # [mean, log-std] outputs, or the log-std only (encoder_mean="trunk": the mean is the trunk's output)
+        self.n_mean_outputs = d if encoder_mean == "linear" else 0
+        self.encoder = self._add("encoder", BatchedLinear(k, pi_out, self.n_mean_outputs + d), PrimitiveAxis(0))
         decoder = PrimitiveAxis(0, role="decoder")
         self.decoder_net = self._add("decoder_net", BatchedMLP(k, d, decoder_arch or [], activation_fn), decoder)
         self.action_net = self._add("action_net", BatchedLinear(k, self.decoder_net.out_features, n_action_params), decoder)
@@ -377,7 +392,7 @@ class PrimitiveEnsemble(nn.Module):
 
     def reset_parameters(self, ortho_init: bool, encoder_log_std_init: float, encoder_init_gain: float) -> None:
         """SB3's initialisation (orthogonal gains sqrt(2) hidden, 0.01 action, 1 value) and the encoder's."""
-        d = self.latent_dim
+        d = self.n_mean_outputs  # first log-std output
         if ortho_init:
             gain = float(np.sqrt(2))
             hidden: list[Any] = [self.extractor, self.decoder_net]
@@ -388,7 +403,8 @@ class PrimitiveEnsemble(nn.Module):
                 module.reset_parameters(gain)
             with th.no_grad():
                 for k in range(self.n_primitives):  # construction time only
-                    nn.init.orthogonal_(self.encoder.weight[k, :, :d].T, gain=encoder_init_gain)  # small: L_k ~ 0
+                    if d:
+                        nn.init.orthogonal_(self.encoder.weight[k, :, :d].T, gain=encoder_init_gain)  # small: L_k ~ 0
                     nn.init.orthogonal_(self.encoder.weight[k, :, d:].T, gain=0.01)
                 self.encoder.bias.zero_()
             self.action_net.reset_parameters(0.01)
@@ -479,8 +495,11 @@ class PrimitiveEnsemble(nn.Module):
             latent_pi, latent_vf = self._fused_trunks(pi_in, vf_in)
         else:
             latent_pi = self._expand(self.pi_net(pi_in))
-        encoded = self.encoder(latent_pi)  # (K, B, 2d)
-        mean, raw_log_std = encoded.split(d, dim=-1)
+        encoded = self.encoder(latent_pi)  # (K, B, 2d), or (K, B, d) with encoder_mean="trunk"
+        if self.n_mean_outputs:
+            mean, raw_log_std = encoded.split(d, dim=-1)
+        else:
+            mean, raw_log_std = latent_pi, encoded
         log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
         std = th.exp(log_std)
         z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample

@@ -34,6 +34,7 @@ from sb3_primitives.distributions import SELECTION_MODES, PrimitiveMixtureDistri
 from sb3_primitives.ensemble import (
     ENCODER_LOG_STD_MAX,
     ENCODER_LOG_STD_MIN,
+    ENCODER_MEANS,
     GATING_MODES,
     VALUE_INPUTS,
     PrimitiveAxis,
@@ -122,6 +123,9 @@ def _convert_v0_1_0(state: dict[str, th.Tensor], fused_trunks: bool) -> dict[str
     return new
 
 
+DEFAULT_LATENT_DIM = 16  # latent_dim=None with encoder_mean="linear"
+
+
 class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     """
     Actor-critic policy made of K competing, information-constrained primitives (Goyal et al., ICLR 2020).
@@ -150,7 +154,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param optimizer_kwargs: Optimizer keyword arguments
     :param n_primitives: Number of primitives K
     :param latent_dim: Size of each primitive's encoder output z_k (the paper's MiniGrid value net reads 320 = 64 + 256
-        inputs, appendix C, i.e. z of size 64)
+        inputs, appendix C, i.e. z of size 64). None: 16, or the policy trunk's width with ``encoder_mean="trunk"``
     :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (docs/DESIGN.md §1)
     :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``
     :param gating: ``"information"`` (the paper) or ``"learned"`` (an explicit gate network over the same primitives:
@@ -164,6 +168,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         head) under unit noise learns slowly at small budgets; sqrt(2), as SB3's hidden layers, does not
     :param value_input: What each primitive's value trunk reads: ``"features"`` (as SB3's critic) or
         ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C)
+    :param encoder_mean: ``"linear"`` (a linear layer on the policy trunk gives ``mu_k``) or ``"trunk"`` (the trunk's
+        last hidden layer is ``mu_k``, so ``latent_dim`` is its width; the encoder layer gives the log-std only): then
+        one primitive without information terms is SB3's policy plus the encoder noise (docs/DESIGN.md §2)
     """
 
     recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
@@ -188,7 +195,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         n_primitives: int = 4,
-        latent_dim: int = 16,
+        latent_dim: int | None = None,
         selection: str = "mixture",
         temperature: float = 1.0,
         gating: str = "information",
@@ -197,10 +204,13 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         encoder_log_std_init: float = 0.0,
         encoder_init_gain: float = 0.01,
         value_input: str = "features",
+        encoder_mean: str = "linear",
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
-        self.latent_dim = check_int("latent_dim", latent_dim, minimum=1)
+        self.encoder_mean = check_choice("encoder_mean", encoder_mean, ENCODER_MEANS)
+        # None: 16 with a linear mean layer, the policy trunk's width with encoder_mean="trunk" (resolved in _build)
+        self.latent_dim = check_int("latent_dim", latent_dim, minimum=1) if latent_dim is not None else 0
         self.selection = check_choice("selection", selection, SELECTION_MODES)
         self.gating = check_choice("gating", gating, GATING_MODES)
         self.temperature = check_float("temperature", temperature, minimum=0.0, min_inclusive=False)
@@ -258,6 +268,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 encoder_log_std_init=self.encoder_log_std_init,
                 encoder_init_gain=self.encoder_init_gain,
                 value_input=self.value_input,
+                encoder_mean=self.encoder_mean,
             )
         )
         return data
@@ -277,6 +288,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     def _ensemble_kwargs(self) -> dict[str, Any]:
         """:return: the ensemble's constructor arguments (a subclass adds its own)."""
         pi_arch, vf_arch = self._arch()
+        if not self.latent_dim:  # latent_dim=None
+            self.latent_dim = pi_arch[-1] if self.encoder_mean == "trunk" and pi_arch else DEFAULT_LATENT_DIM
         return dict(
             make_extractor=self.make_features_extractor,
             n_primitives=self.n_primitives,
@@ -296,6 +309,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             encoder_log_std_init=self.encoder_log_std_init,
             encoder_init_gain=self.encoder_init_gain,
             value_input=self.value_input,
+            encoder_mean=self.encoder_mean,
         )
 
     def _make_ensemble(self) -> PrimitiveEnsemble:

@@ -48,9 +48,7 @@ def per_primitive_parameters(policy: InfoBottleneckEnsemblePolicy) -> dict[str, 
     """Parameters that belong to primitives (declared axis, not the learned gate), with their axis."""
     axes = policy.primitive_axes()
     return {
-        name: (p, axes[name])
-        for name, p in policy.named_parameters()
-        if axes[name] is not None and axes[name].role != "gate"
+        name: (p, axes[name]) for name, p in policy.named_parameters() if axes[name] is not None and axes[name].role != "gate"
     }
 
 
@@ -252,6 +250,53 @@ def test_encoder_signal_dominates_noise_at_init():
     assert signal_to_noise() < 0.05
 
 
+@pytest.mark.parametrize("action_kind", list(ACTION_ENVS))
+def test_encoder_mean_trunk_is_stock_policy(action_kind: str):
+    """encoder_mean="trunk": one primitive with the noise-free encoder is SB3's MlpPolicy (the same trunk and action
+    head give the same action distribution); latent_dim defaults to the trunk's width and the encoder layer gives only
+    the log-std."""
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    env = ACTION_ENVS[action_kind]()
+    policy = make_policy(env, n_primitives=1, encoder_mean="trunk", net_arch=[32, 24])
+    assert policy.latent_dim == 24 and policy.ensemble.encoder.weight.shape == (1, 24, 24)
+    stock = ActorCriticPolicy(env.observation_space, env.action_space, lambda _: 1e-3, net_arch=[32, 24])
+    ensemble = policy.ensemble
+    with th.no_grad():  # stock's policy MLP and action head into primitive 0 (rows [0, K) of the fused trunk)
+        stock_layers = [m for m in stock.mlp_extractor.policy_net if isinstance(m, th.nn.Linear)]
+        ours = [m for m in ensemble.trunk if hasattr(m, "weight")]
+        for theirs, mine in zip(stock_layers, ours, strict=True):
+            mine.weight[0].copy_(theirs.weight.T)
+            mine.bias[0].copy_(theirs.bias)
+        ensemble.action_net.weight[0].copy_(stock.action_net.weight.T)
+        ensemble.action_net.bias[0].copy_(stock.action_net.bias)
+        if action_kind == "box":
+            ensemble.log_std[0].copy_(stock.log_std)
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(16)]), dtype=th.float32)
+    actions = th.as_tensor(np.stack([env.action_space.sample() for _ in range(16)]), dtype=th.float32)
+    with th.no_grad(), pytest.warns(UserWarning, match="does not store the encoder noise"):
+        _, stock_log_prob, stock_entropy = stock.evaluate_actions(obs, actions)
+        _, log_prob, entropy = policy.evaluate_actions(obs, actions)  # SB3's entry point: z = mu
+    th.testing.assert_close(log_prob, stock_log_prob)
+    th.testing.assert_close(entropy, stock_entropy)
+    # The linear mean layer is an extra layer: the same copy does not give stock's distribution.
+    linear = make_policy(env, n_primitives=1, net_arch=[32, 24], latent_dim=24)
+    assert linear.ensemble.encoder.weight.shape == (1, 24, 48)
+
+
+def test_encoder_mean_trunk_trains_and_loads(tmp_path):
+    """encoder_mean="trunk" with K=4: L_k is the KL of the trunk's output, finite; save / load keeps the option."""
+    model = A2C("MlpPolicy", "CartPole-v1", n_steps=8, policy_kwargs=dict(encoder_mean="trunk", encoder_log_std_init=-3))
+    model.learn(64)
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(8)]))
+    costs, _ = model.policy.primitive_weights(obs)
+    assert th.isfinite(costs).all() and costs.shape == (8, 4)
+    model.save(tmp_path / "m.zip")
+    loaded = A2C.load(tmp_path / "m.zip")
+    assert loaded.policy.encoder_mean == "trunk" and loaded.policy.latent_dim == 64
+    th.testing.assert_close(loaded.policy.primitive_weights(obs)[0], costs)
+
+
 def test_information_gating_is_softmax_of_costs():
     env = gym.make("CartPole-v1")
     policy = make_policy(env, n_primitives=3, temperature=0.5)
@@ -364,6 +409,9 @@ def test_extractor_instances_are_independent():
         (dict(temperature=float("nan")), "temperature"),
         (dict(decoder_net_arch=[0]), "decoder_net_arch"),
         (dict(encoder_init_gain=0.0), "encoder_init_gain"),
+        (dict(encoder_mean="mlp"), "encoder_mean"),
+        (dict(encoder_mean="trunk", latent_dim=8), "latent_dim=8"),
+        (dict(encoder_mean="trunk", net_arch=[]), "encoder_mean='trunk'"),
     ],
 )
 def test_bad_arguments(kwargs: dict, error: str):
