@@ -196,6 +196,7 @@ ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX = -10.0, 2.0
 GATING_MODES = ("information", "learned")
 VALUE_INPUTS = ("features", "features_and_latent")
 ENCODER_MEANS = ("linear", "trunk")
+INFORMATION_COSTS = ("mean", "sum")
 PRIMITIVE_ROLES = ("primitive", "decoder", "value", "gate")
 
 
@@ -290,6 +291,9 @@ class PrimitiveEnsemble(nn.Module):
     :param encoder_mean: ``"linear"`` (``mu_k`` is a linear layer on the policy trunk) or ``"trunk"`` (``mu_k`` is the
         policy trunk's last hidden layer itself, so ``d`` is its width; only the log-std has a layer of its own). With
         ``"trunk"``, one primitive without information terms is SB3's policy plus the encoder noise
+    :param information_cost: ``L_k`` is the KL divergence per latent dimension (``"mean"``, its sum over the ``d``
+        dimensions divided by ``d``) or the summed KL (``"sum"``, eq. 1 as written). The selection (eq. 2) and the
+        information terms (eq. 5) both use this ``L_k``
     """
 
     def __init__(
@@ -309,10 +313,11 @@ class PrimitiveEnsemble(nn.Module):
         temperature: float = 1.0,
         ortho_init: bool = True,
         log_std_init: float = 0.0,
-        encoder_log_std_init: float = 0.0,
+        encoder_log_std_init: float = -3.0,
         encoder_init_gain: float = 0.01,
         value_input: str = "features",
-        encoder_mean: str = "linear",
+        encoder_mean: str = "trunk",
+        information_cost: str = "mean",
     ) -> None:
         super().__init__()
         k, d = n_primitives, latent_dim
@@ -329,6 +334,9 @@ class PrimitiveEnsemble(nn.Module):
                 f"whose last layer has latent_dim={d} units, got net_arch pi={pi_arch}"
             )
         self.encoder_mean = encoder_mean
+        if information_cost not in INFORMATION_COSTS:
+            raise ValueError(f"information_cost must be one of {INFORMATION_COSTS}, got {information_cost!r}")
+        self.information_cost = information_cost
         self._axes: dict[str, PrimitiveAxis | None] = {}
         # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a
         # shared trunk (then it belongs to no primitive).
@@ -504,6 +512,8 @@ class PrimitiveEnsemble(nn.Module):
         std = th.exp(log_std)
         z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample
         info_costs = gaussian_kl(mean, log_std, std).T  # (B, K), paper eq. 1
+        if self.information_cost == "mean":
+            info_costs = info_costs / d
         if self.gating == "information":
             gate_logits = info_costs if self.temperature == 1.0 else info_costs / self.temperature  # paper eq. 2
         else:

@@ -5,8 +5,11 @@
 The two algorithms differ only in ``_policy_loss`` (the surrogate) and in how many epochs / minibatches they run.
 """
 
+import io
 import math
+import pathlib
 import warnings
+import zipfile
 from functools import partial
 from typing import Any
 
@@ -16,7 +19,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.save_util import json_to_data, load_from_zip_file, open_path
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -50,6 +53,29 @@ def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
                 f"the environment returned a non-finite {name} (NaN / inf) {what} at rollout step {n_step}, env index "
                 f"{envs}: the primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
             )
+
+
+# What a model saved before 0.3 was built with, where 0.3 changed the default (README "Learning efficiency")
+PRE_0_3_POLICY_KWARGS = dict(encoder_mean="linear", information_cost="sum", encoder_log_std_init=0.0)
+
+
+def _saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any]:
+    """:return: the data (attributes, ``policy_kwargs``) saved in a model zip file, {} if none; a stream is rewound."""
+
+    def read(file: Any) -> dict[str, Any]:
+        with zipfile.ZipFile(file) as archive:
+            if "data" not in archive.namelist():
+                return {}
+            return dict(json_to_data(archive.read("data").decode()))
+
+    if isinstance(path, (str, pathlib.Path)):
+        with open_path(path, "r", verbose=0, suffix="zip") as file:
+            return read(file)
+    start = path.tell()
+    try:
+        return read(path)
+    finally:
+        path.seek(start)
 
 
 class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
@@ -112,11 +138,19 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 f"'MultiInputPolicy'), got {type(self.policy).__name__}; train flat policies with stable_baselines3"
             )
         self.policy._stock_warning_issued = True  # this algorithm never calls the stock entry points
-        # Saved with the model: a later change of the default cannot change the shapes of a saved model.
-        self.policy_kwargs = {**self.policy_kwargs, "latent_dim": self.policy.latent_dim}
+        # Saved with the model: a later change of a default cannot change the shapes of a saved model.
+        self.policy_kwargs = {
+            **self.policy_kwargs,
+            "latent_dim": self.policy.latent_dim,
+            "encoder_mean": self.policy.encoder_mean,
+            "information_cost": self.policy.information_cost,
+            "encoder_log_std_init": self.policy.encoder_log_std_init,
+        }
         if self.policy.recurrent != self._recurrent:
-            hint = "sb3_primitives.RecurrentPrimitivesPPO / RecurrentPrimitivesA2C" if self.policy.recurrent else (
-                "a RecurrentInfoBottleneckEnsemblePolicy"
+            hint = (
+                "sb3_primitives.RecurrentPrimitivesPPO / RecurrentPrimitivesA2C"
+                if self.policy.recurrent
+                else ("a RecurrentInfoBottleneckEnsemblePolicy")
             )
             raise TypeError(
                 f"{type(self).__name__} cannot train a {'recurrent' if self.policy.recurrent else 'feed-forward'} "
@@ -152,6 +186,27 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     def _buffer_kwargs(self) -> dict[str, Any]:
         """:return: what this algorithm's buffer needs beyond the feed-forward one's arguments."""
         return {}
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: Any = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> Any:
+        """
+        SB3's ``load``. A model saved before 0.3 (no ``encoder_mean`` in its ``policy_kwargs``) keeps what it was:
+        ``encoder_mean="linear"`` (its mean layer) and ``information_cost="sum"`` (the defaults were changed in 0.3).
+        """
+        custom_objects = dict(custom_objects or {})
+        policy_kwargs = _saved_data(path).get("policy_kwargs")
+        if "policy_kwargs" not in custom_objects and isinstance(policy_kwargs, dict) and "encoder_mean" not in policy_kwargs:
+            custom_objects["policy_kwargs"] = {**PRE_0_3_POLICY_KWARGS, **policy_kwargs}
+        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
         """

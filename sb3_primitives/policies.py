@@ -36,6 +36,7 @@ from sb3_primitives.ensemble import (
     ENCODER_LOG_STD_MIN,
     ENCODER_MEANS,
     GATING_MODES,
+    INFORMATION_COSTS,
     VALUE_INPUTS,
     PrimitiveAxis,
     PrimitiveEnsemble,
@@ -123,7 +124,7 @@ def _convert_v0_1_0(state: dict[str, th.Tensor], fused_trunks: bool) -> dict[str
     return new
 
 
-DEFAULT_LATENT_DIM = 16  # latent_dim=None with encoder_mean="linear"
+DEFAULT_LATENT_DIM = 16  # latent_dim=None with a linear mean layer
 
 
 class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
@@ -154,23 +155,27 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param optimizer_kwargs: Optimizer keyword arguments
     :param n_primitives: Number of primitives K
     :param latent_dim: Size of each primitive's encoder output z_k (the paper's MiniGrid value net reads 320 = 64 + 256
-        inputs, appendix C, i.e. z of size 64). None: 16, or the policy trunk's width with ``encoder_mean="trunk"``
+        inputs, appendix C, i.e. z of size 64). None: the policy trunk's width with ``encoder_mean="trunk"``, else 16
     :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (docs/DESIGN.md §1)
     :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``
     :param gating: ``"information"`` (the paper) or ``"learned"`` (an explicit gate network over the same primitives:
         the paper's "explicit high-level policy" baseline)
     :param share_primitive_trunk: Share one features extractor across all primitives
     :param decoder_net_arch: Hidden layers of each primitive's decoder ``z_k -> action`` (default: linear decoder)
-    :param encoder_log_std_init: Initial bias of the encoder's log-std (sigma_0 = 1 by default; -3 lets the state's
-        signal in ``z`` dominate its noise from the start: README "Learning efficiency")
-    :param encoder_init_gain: Orthogonal gain of the encoder mean layer (with ``ortho_init``); the default 0.01 starts
-        every ``L_k`` near 0, so alpha starts uniform, but the product of two near-zero layers (encoder mean, action
-        head) under unit noise learns slowly at small budgets; sqrt(2), as SB3's hidden layers, does not
+    :param encoder_log_std_init: Initial bias of the encoder's log-std (default -3: the state's signal in ``z``
+        dominates its noise from the start; README "Learning efficiency")
+    :param encoder_init_gain: Orthogonal gain of the linear mean layer (``encoder_mean="linear"``, with ``ortho_init``);
+        the default 0.01 starts every ``L_k`` near 0 (alpha uniform), but with the action head's 0.01 the product of the
+        two learns slowly at small budgets
     :param value_input: What each primitive's value trunk reads: ``"features"`` (as SB3's critic) or
         ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C)
-    :param encoder_mean: ``"linear"`` (a linear layer on the policy trunk gives ``mu_k``) or ``"trunk"`` (the trunk's
-        last hidden layer is ``mu_k``, so ``latent_dim`` is its width; the encoder layer gives the log-std only): then
-        one primitive without information terms is SB3's policy plus the encoder noise (docs/DESIGN.md §2)
+    :param encoder_mean: ``"trunk"`` (the policy trunk's last hidden layer is ``mu_k``, so ``latent_dim`` is its width;
+        the encoder layer gives the log-std only: one primitive without information terms is SB3's policy plus the
+        encoder noise), ``"linear"`` (a linear layer on the trunk gives a ``latent_dim``-sized ``mu_k``) or ``"auto"``
+        (default: ``"trunk"`` unless ``latent_dim`` is given or the policy trunk has no hidden layer; docs/DESIGN.md §2)
+    :param information_cost: ``L_k`` is the encoder's KL per latent dimension (``"mean"``, default) or summed over the
+        dimensions (``"sum"``, eq. 1 as written: the 0.2 behaviour); selection and information terms use the same
+        ``L_k``. ``"mean"`` keeps the selection's sharpness and the beta terms independent of ``latent_dim``
     """
 
     recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
@@ -201,16 +206,18 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         gating: str = "information",
         share_primitive_trunk: bool = False,
         decoder_net_arch: list[int] | None = None,
-        encoder_log_std_init: float = 0.0,
+        encoder_log_std_init: float = -3.0,
         encoder_init_gain: float = 0.01,
         value_input: str = "features",
-        encoder_mean: str = "linear",
+        encoder_mean: str = "auto",
+        information_cost: str = "mean",
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
-        self.encoder_mean = check_choice("encoder_mean", encoder_mean, ENCODER_MEANS)
-        # None: 16 with a linear mean layer, the policy trunk's width with encoder_mean="trunk" (resolved in _build)
+        # "auto" and latent_dim=None are resolved in _build, when the policy trunk's architecture is known
+        self.encoder_mean = check_choice("encoder_mean", encoder_mean, ("auto", *ENCODER_MEANS))
         self.latent_dim = check_int("latent_dim", latent_dim, minimum=1) if latent_dim is not None else 0
+        self.information_cost = check_choice("information_cost", information_cost, INFORMATION_COSTS)
         self.selection = check_choice("selection", selection, SELECTION_MODES)
         self.gating = check_choice("gating", gating, GATING_MODES)
         self.temperature = check_float("temperature", temperature, minimum=0.0, min_inclusive=False)
@@ -269,6 +276,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 encoder_init_gain=self.encoder_init_gain,
                 value_input=self.value_input,
                 encoder_mean=self.encoder_mean,
+                information_cost=self.information_cost,
             )
         )
         return data
@@ -288,6 +296,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     def _ensemble_kwargs(self) -> dict[str, Any]:
         """:return: the ensemble's constructor arguments (a subclass adds its own)."""
         pi_arch, vf_arch = self._arch()
+        if self.encoder_mean == "auto":  # the trunk's last layer, unless a latent size is asked for (or no trunk)
+            self.encoder_mean = "trunk" if not self.latent_dim and pi_arch else "linear"
         if not self.latent_dim:  # latent_dim=None
             self.latent_dim = pi_arch[-1] if self.encoder_mean == "trunk" and pi_arch else DEFAULT_LATENT_DIM
         return dict(
@@ -310,6 +320,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             encoder_init_gain=self.encoder_init_gain,
             value_input=self.value_input,
             encoder_mean=self.encoder_mean,
+            information_cost=self.information_cost,
         )
 
     def _make_ensemble(self) -> PrimitiveEnsemble:

@@ -11,7 +11,7 @@ import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from sb3_primitives import A2C, PPO
+from sb3_primitives import A2C, PPO, RecurrentPrimitivesPPO
 from sb3_primitives.on_policy import SB3_SOURCE_HASHES, SB3_VERSION
 
 DATA = pathlib.Path(__file__).parent / "data"
@@ -38,6 +38,30 @@ def test_load_v0_1_0_model(algo, name, key, tmp_path):
     np.testing.assert_allclose(values, np.asarray(expected["values"]), rtol=1e-5, atol=1e-5)
     model.save(tmp_path / "new.zip")  # the new layout, loaded without a warning
     reloaded = algo.load(tmp_path / "new.zip")
+    np.testing.assert_allclose(reloaded.predict(obs, deterministic=True)[0], actions)
+
+
+@pytest.mark.parametrize(
+    "algo, key", [(PPO, "ppo_cartpole"), (A2C, "a2c_pendulum"), (RecurrentPrimitivesPPO, "recurrent_ppo_cartpole")]
+)
+def test_load_v0_2_0_model(algo, key, tmp_path):
+    """Saved by 0.2.0 (no encoder_mean in policy_kwargs): loads with its linear mean layer, the same actions and values,
+    from a path and from a stream; saved again, the option is stored."""
+    expected = json.loads((DATA / "v0_2_0_expected.json").read_text())[key]
+    model = algo.load(DATA / f"{key}_v0_2_0.zip")
+    assert model.policy.encoder_mean == "linear" and model.policy.information_cost == "sum"
+    obs = np.asarray(expected["obs"], dtype=np.float32)
+    actions, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actions, np.asarray(expected["actions"]), rtol=1e-5, atol=1e-6)
+    if expected["values"] is not None:
+        with th.no_grad():
+            values = model.policy.predict_values(th.as_tensor(obs)).squeeze(-1).numpy()
+        np.testing.assert_allclose(values, np.asarray(expected["values"]), rtol=1e-5, atol=1e-5)
+    with open(DATA / f"{key}_v0_2_0.zip", "rb") as stream:
+        np.testing.assert_allclose(algo.load(stream).predict(obs, deterministic=True)[0], actions)
+    model.save(tmp_path / "new.zip")
+    reloaded = algo.load(tmp_path / "new.zip")
+    assert reloaded.policy_kwargs["encoder_mean"] == "linear" and reloaded.policy_kwargs["information_cost"] == "sum"
     np.testing.assert_allclose(reloaded.predict(obs, deterministic=True)[0], actions)
 
 

@@ -65,7 +65,7 @@ def test_ratio_is_one_at_zero_lr(selection: str, action_kind: str):
         batch_size=32,
         n_epochs=2,
         seed=1,
-        policy_kwargs=dict(n_primitives=3, latent_dim=4, selection=selection),
+        policy_kwargs=dict(n_primitives=3, latent_dim=4, selection=selection, encoder_log_std_init=0.0),  # noise matters
     )
     model.learn(64)
     assert model.logger.name_to_value["train/clip_fraction"] == 0.0
@@ -223,18 +223,20 @@ def test_isolated_gradients_without_split_equal_joint(selection: str, gating: st
 
 
 def test_encoder_init_gain():
-    """The default small gain starts every L_k near 0 (alpha uniform); a gain of 1 does not."""
+    """With the linear mean layer, its small default gain starts every L_k near 0 (alpha uniform); a gain of 1 does not."""
     env = gym.make("CartPole-v1")
     obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(64)]))
-    small = make_policy(env, n_primitives=4).primitive_weights(obs)
-    large = make_policy(env, n_primitives=4, encoder_init_gain=1.0).primitive_weights(obs)
+    linear = dict(n_primitives=4, encoder_mean="linear", encoder_log_std_init=0.0)
+    small = make_policy(env, **linear).primitive_weights(obs)
+    large = make_policy(env, **linear, encoder_init_gain=1.0).primitive_weights(obs)
     assert small[0].max() < 0.01 and (small[1] - 0.25).abs().max() < 1e-2
     assert large[0].mean() > 10 * small[0].mean()
 
 
 def test_encoder_signal_dominates_noise_at_init():
-    """encoder_init_gain=sqrt(2), encoder_log_std_init=-3: the state's signal in z is larger than its noise; the
-    defaults (gain 0.01, sigma_0 = 1) start at the saddle of a near-zero mean under unit noise (ratio ~1e-2)."""
+    """The defaults (the trunk's output as mu, sigma_0 = e^-3): the state's signal in z is larger than its noise; the
+    0.2 defaults (linear mean layer with gain 0.01, sigma_0 = 1) start at the saddle of a near-zero mean under unit
+    noise (ratio ~1e-2)."""
     env = gym.make("CartPole-v1")
     obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(256)]))
 
@@ -246,8 +248,25 @@ def test_encoder_signal_dominates_noise_at_init():
         noise = outputs.log_std.exp().mean()
         return float(signal / noise)
 
-    assert signal_to_noise(encoder_init_gain=2**0.5, encoder_log_std_init=-3.0) > 3.0
-    assert signal_to_noise() < 0.05
+    assert signal_to_noise() > 3.0
+    assert signal_to_noise(encoder_mean="linear", encoder_init_gain=2**0.5) > 3.0
+    assert signal_to_noise(encoder_mean="linear", encoder_log_std_init=0.0) < 0.05
+
+
+def test_information_cost_mean_is_sum_over_latent_dim():
+    """information_cost="mean": L_k is the summed KL divided by d, and alpha = softmax of it (same parameters)."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(16)]))
+    th.manual_seed(0)
+    mean_policy = make_policy(env, n_primitives=3, net_arch=[32])
+    summed = make_policy(env, n_primitives=3, net_arch=[32], information_cost="sum")
+    summed.load_state_dict(mean_policy.state_dict())
+    with th.no_grad():
+        costs_mean, alpha_mean = mean_policy.primitive_weights(obs)
+        costs_sum, alpha_sum = summed.primitive_weights(obs)
+    th.testing.assert_close(costs_mean * 32, costs_sum)
+    th.testing.assert_close(alpha_mean, th.softmax(costs_mean, dim=-1))
+    th.testing.assert_close(alpha_sum, th.softmax(costs_sum, dim=-1))
 
 
 @pytest.mark.parametrize("action_kind", list(ACTION_ENVS))
@@ -410,6 +429,7 @@ def test_extractor_instances_are_independent():
         (dict(decoder_net_arch=[0]), "decoder_net_arch"),
         (dict(encoder_init_gain=0.0), "encoder_init_gain"),
         (dict(encoder_mean="mlp"), "encoder_mean"),
+        (dict(information_cost="max"), "information_cost"),
         (dict(encoder_mean="trunk", latent_dim=8), "latent_dim=8"),
         (dict(encoder_mean="trunk", net_arch=[]), "encoder_mean='trunk'"),
     ],
