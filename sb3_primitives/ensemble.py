@@ -265,8 +265,8 @@ class PrimitiveEnsemble(nn.Module):
     them all at once; :meth:`primitive_axes` declares, for every parameter and buffer, where its primitives are.
 
     Layout for speed: the policy and value trunks are one ``2K``-stacked MLP when their architectures are equal
-    (rows ``[0, K)`` policy, ``[K, 2K)`` value), the encoder mean and log-std are one layer (``2d`` outputs), and the
-    internal layout is ``(K, B, ...)``; the outputs are ``(B, K, ...)`` views.
+    (rows ``[0, K)`` policy, ``[K, 2K)`` value), the encoder is one layer (``2d`` outputs, or ``d`` log-stds with the
+    trunk as the mean), and the internal layout is ``(K, B, ...)``; the outputs are ``(B, K, ...)`` views.
 
     :param make_extractor: Builds one features-extractor instance
     :param n_primitives: K

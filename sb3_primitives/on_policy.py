@@ -188,7 +188,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         return {}
 
     @classmethod
-    def load(  # type: ignore[override]
+    def load(
         cls,
         path: str | pathlib.Path | io.BufferedIOBase,
         env: Any = None,
