@@ -144,6 +144,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             "latent_dim": self.policy.latent_dim,
             "encoder_mean": self.policy.encoder_mean,
             "information_cost": self.policy.information_cost,
+            "temperature": self.policy.temperature,
             "encoder_log_std_init": self.policy.encoder_log_std_init,
         }
         if self.policy.recurrent != self._recurrent:

@@ -31,9 +31,22 @@ python benchmarks/learning.py --cases 'identity_*' --variants stock default k4_t
 #      t_s0_pd, t_s1_pd  t_pd with sigma_0 = 1, e^-1
 #      t_tau64 t_pd with temperature 64 (= information_cost="mean": selection and beta on the KL per dimension)
 #      c1_sel_sum_beta_per_dim  t_pd, also on Four-rooms and the bandits
-# 3. 0.3's defaults against stock at 1x and 2x stock's budget (stock runs reused from 1. with --resume)
+# 3. 0.3's defaults ("default") and temperature 0.1 (run as t01, stored as "tau_0.1") against stock at 1x and 2x;
+#    "v02" = 0.2's defaults; stock runs reused from 1. with --resume
+T='t01={"policy_kwargs": {"temperature": 0.1}}'
+python benchmarks/learning.py --cases 'identity_*' fourrooms-ppo bandits-ppo --variants stock t01 --x2 t01 --seeds 0 1 2 3 4 \
+  --variant "$T" --out logs/t01_paper.json --resume
 python benchmarks/learning.py --cases 'identity_*' fourrooms-ppo bandits-ppo --variants stock default --seeds 0 1 2 3 4 \
-  --out $R/learning_v0_3_final.json --resume
-python benchmarks/learning.py --cases cartpole-ppo pendulum-ppo cartpole-a2c --variants stock default --x2 --seeds 0 1 2 3 4 \
-  --out $R/learning_v0_3_final_dynamics.json --resume   # --x2 without names: 1x only (2x was not needed: see the table)
+  --out logs/final_paper.json --resume   # 0.3's defaults, 1x and 2x
+python benchmarks/learning.py --cases cartpole-a2c cartpole-ppo pendulum-ppo --variants stock t01 --x2 --seeds 0 1 2 3 4 \
+  --variant "$T" --out logs/t01_dyn.json --resume   # --x2 without names: 1x only
+python benchmarks/learning.py --cases cartpole-a2c cartpole-ppo pendulum-ppo --variants stock default v02 --x2 \
+  --seeds 0 1 2 3 4 --variant 'v02={"policy_kwargs": {"encoder_mean": "linear", "latent_dim": 16, "encoder_log_std_init": 0, "information_cost": "sum"}}' \
+  --out logs/default_dyn.json --resume   # 0.3's defaults at 1x (cartpole-ppo also 2x), 0.2's defaults
+# Pendulum diagnostics (0.3's defaults but for the one change, 1-2 seeds): information terms off, K=2, selection="sample", reward_split=False
+#   (p_off / p_k2 / p_sample / p_nosplit in learning_v0_3_final_dynamics.json)
+# Merged into learning_v0_3_final.json (identity, Four-rooms, bandits) and learning_v0_3_final_dynamics.json
 python benchmarks/learning.py --report --out $R/learning_v0_3_final.json > $R/learning_v0_3_final.txt
+python benchmarks/learning.py --report --out $R/learning_v0_3_final_dynamics.json --cases 'cartpole-*' pendulum-ppo \
+  > $R/learning_v0_3_final_dynamics.txt
+# Temperature 0.25 / 0.1 on the A2C identity cases and the bandits: learning_v0_3_temperature.json
