@@ -151,7 +151,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             hint = (
                 "sb3_primitives.RecurrentPrimitivesPPO / RecurrentPrimitivesA2C"
                 if self.policy.recurrent
-                else ("a RecurrentInfoBottleneckEnsemblePolicy")
+                else "a RecurrentInfoBottleneckEnsemblePolicy"
             )
             raise TypeError(
                 f"{type(self).__name__} cannot train a {'recurrent' if self.policy.recurrent else 'feed-forward'} "

@@ -172,7 +172,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param encoder_mean: ``"trunk"`` (the policy trunk's last hidden layer is ``mu_k``, so ``latent_dim`` is its width;
         the encoder layer gives the log-std only: one primitive without information terms is SB3's policy plus the
         encoder noise), ``"linear"`` (a linear layer on the trunk gives a ``latent_dim``-sized ``mu_k``) or ``"auto"``
-        (default: ``"trunk"`` unless ``latent_dim`` is given or the policy trunk has no hidden layer; docs/DESIGN.md §2)
+        (default: ``"trunk"`` unless ``latent_dim`` is given or the policy trunk has no hidden layer; docs/DESIGN.md §1)
     :param information_cost: ``L_k`` is the encoder's KL per latent dimension (``"mean"``, default) or summed over the
         dimensions (``"sum"``, eq. 1 as written: the 0.2 behaviour); selection and information terms use the same
         ``L_k``. ``"mean"`` keeps the selection's sharpness and the beta terms independent of ``latent_dim``
