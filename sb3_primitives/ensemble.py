@@ -284,6 +284,7 @@ class PrimitiveEnsemble(nn.Module):
     :param ortho_init: SB3's orthogonal initialisation (gains sqrt(2), action 0.01, value 1)
     :param log_std_init: Initial Gaussian action log-std
     :param encoder_log_std_init: Initial bias of the encoder log-std
+    :param encoder_log_std_max: Upper clamp of the encoder log-std (the lower one is ``ENCODER_LOG_STD_MIN``)
     :param encoder_init_gain: Orthogonal gain of the encoder mean
     :param value_input: What each value trunk reads: ``"features"`` (the primitive's features, as SB3's critic) or
         ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C; ``mu_k`` rather
@@ -318,8 +319,14 @@ class PrimitiveEnsemble(nn.Module):
         value_input: str = "features",
         encoder_mean: str = "trunk",
         information_cost: str = "mean",
+        encoder_log_std_max: float = ENCODER_LOG_STD_MAX,
     ) -> None:
         super().__init__()
+        if not ENCODER_LOG_STD_MIN < encoder_log_std_max <= ENCODER_LOG_STD_MAX:
+            raise ValueError(
+                f"encoder_log_std_max must be in ({ENCODER_LOG_STD_MIN}, {ENCODER_LOG_STD_MAX}], got {encoder_log_std_max}"
+            )
+        self.encoder_log_std_max = float(encoder_log_std_max)
         k, d = n_primitives, latent_dim
         self.n_primitives, self.latent_dim = k, d
         self.share_features_extractor = share_features_extractor
@@ -508,7 +515,7 @@ class PrimitiveEnsemble(nn.Module):
             mean, raw_log_std = encoded.split(d, dim=-1)
         else:
             mean, raw_log_std = latent_pi, encoded
-        log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, ENCODER_LOG_STD_MAX)
+        log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, self.encoder_log_std_max)
         std = th.exp(log_std)
         z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample
         info_costs = gaussian_kl(mean, log_std, std).T  # (B, K), paper eq. 1

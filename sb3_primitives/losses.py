@@ -7,7 +7,8 @@ surrogate they pass in (PPO's clipped ratio, A2C's log-prob). Per primitive k (p
 
 and the minimised loss is::
 
-    loss = sum_k surrogate_k(A_k)                  E[r_k] through pi (k-isolated log-prob, own advantage A_k)
+    loss = sum_k surrogate_k(A_k)                  E[r_k] through pi (k-isolated log-prob, own advantage A_k);
+                                                   reward_split=False (default): surrogate(A), A = sum_k A_k
          + reward_share_coef * share_loss          E[r_k] through alpha_k (the reward split's direct gradient)
          + vf_coef * sum_k (V_k - R_k)^2           K value heads on their reward shares
          + ent_coef * (-H(pi))
@@ -194,7 +195,7 @@ class LossCoefficients(NamedTuple):
     beta_reg: float
     reward_share_coef: float
     reward_share_baseline: str = "mean"
-    reward_split: bool = True
+    reward_split: bool = False
     normalize_advantage: bool = True
     advantage_normalization: str = "shared"
 

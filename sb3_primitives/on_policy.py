@@ -57,6 +57,8 @@ def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
 
 # What a model saved before 0.3 was built with, where 0.3 changed the default (README "Learning efficiency")
 PRE_0_3_POLICY_KWARGS = dict(encoder_mean="linear", information_cost="sum", encoder_log_std_init=0.0)
+# ... and before 0.4 (the encoder's log-std clamp, 2 then)
+PRE_0_4_POLICY_KWARGS = dict(encoder_log_std_max=2.0)
 
 
 def _saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any]:
@@ -85,9 +87,9 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
 
     :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5)
     :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3)
-    :param reward_split: Each primitive learns from the advantage of its reward share ``r_k = alpha_k r`` through
-        its own parameters only (the competitive update). If False, every primitive uses the total advantage
-        (the ordinary joint gradient)
+    :param reward_split: Each primitive's policy gradient uses the advantage of its reward share ``r_k = alpha_k r``
+        through its own parameters only. If False (the algorithms' default), every primitive uses the total advantage
+        (the joint policy gradient; the selection stays competitive through the reward-share term)
     :param reward_share_coef: Weight of the reward-share term ``-sum_t sum_k r_t alpha_k(s_t)`` (information gating
         only): the direct gradient of ``r_k = alpha_k r``
     :param reward_share_baseline: ``"mean"`` (subtract the batch's mean reward in that term) or ``"none"``
@@ -146,6 +148,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             "information_cost": self.policy.information_cost,
             "temperature": self.policy.temperature,
             "encoder_log_std_init": self.policy.encoder_log_std_init,
+            "encoder_log_std_max": self.policy.encoder_log_std_max,
         }
         if self.policy.recurrent != self._recurrent:
             hint = (
@@ -201,12 +204,17 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     ) -> Any:
         """
         SB3's ``load``. A model saved before 0.3 (no ``encoder_mean`` in its ``policy_kwargs``) keeps what it was:
-        ``encoder_mean="linear"`` (its mean layer) and ``information_cost="sum"`` (the defaults were changed in 0.3).
+        ``encoder_mean="linear"`` (its mean layer) and ``information_cost="sum"`` (the defaults were changed in 0.3);
+        one saved before 0.4 (no ``encoder_log_std_max``) keeps the log-std clamp at 2.
         """
         custom_objects = dict(custom_objects or {})
         policy_kwargs = _saved_data(path).get("policy_kwargs")
-        if "policy_kwargs" not in custom_objects and isinstance(policy_kwargs, dict) and "encoder_mean" not in policy_kwargs:
-            custom_objects["policy_kwargs"] = {**PRE_0_3_POLICY_KWARGS, **policy_kwargs}
+        if "policy_kwargs" not in custom_objects and isinstance(policy_kwargs, dict):
+            if "encoder_mean" not in policy_kwargs:
+                policy_kwargs = {**PRE_0_3_POLICY_KWARGS, **policy_kwargs}
+            if "encoder_log_std_max" not in policy_kwargs:
+                policy_kwargs = {**PRE_0_4_POLICY_KWARGS, **policy_kwargs}
+            custom_objects["policy_kwargs"] = policy_kwargs
         return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:

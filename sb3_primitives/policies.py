@@ -176,6 +176,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param information_cost: ``L_k`` is the encoder's KL per latent dimension (``"mean"``, default) or summed over the
         dimensions (``"sum"``, eq. 1 as written: the 0.2 behaviour); selection and information terms use the same
         ``L_k``. ``"mean"`` keeps the selection's sharpness and the beta terms independent of ``latent_dim``
+    :param encoder_log_std_max: Upper clamp of the encoder's log-std, at most ``ENCODER_LOG_STD_MAX`` = 2. None
+        (default): ``encoder_log_std_init``, so the encoder noise never grows above its initial scale (the information
+        terms can then lower ``L_k`` only through the mean; docs/DESIGN.md §1)
     """
 
     recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
@@ -211,6 +214,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         value_input: str = "features",
         encoder_mean: str = "auto",
         information_cost: str = "mean",
+        encoder_log_std_max: float | None = None,
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
@@ -232,10 +236,23 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         check_bool("share_features_extractor", share_features_extractor)
         check_bool("ortho_init", ortho_init)
         self.decoder_net_arch = check_int_list("decoder_net_arch", decoder_net_arch, minimum=1, allow_none=True)
+        if encoder_log_std_max is not None:
+            encoder_log_std_max = check_float(
+                "encoder_log_std_max",
+                encoder_log_std_max,
+                minimum=ENCODER_LOG_STD_MIN,
+                maximum=ENCODER_LOG_STD_MAX,
+                min_inclusive=False,
+            )
         # An initial log-std outside the clamp would get no gradient: the bottleneck would never learn.
         self.encoder_log_std_init = check_float(
-            "encoder_log_std_init", encoder_log_std_init, minimum=ENCODER_LOG_STD_MIN, maximum=ENCODER_LOG_STD_MAX
+            "encoder_log_std_init",
+            encoder_log_std_init,
+            minimum=ENCODER_LOG_STD_MIN,
+            maximum=ENCODER_LOG_STD_MAX if encoder_log_std_max is None else encoder_log_std_max,
         )
+        # None: the noise never grows above its initial scale (docs/DESIGN.md §1)
+        self.encoder_log_std_max = self.encoder_log_std_init if encoder_log_std_max is None else encoder_log_std_max
         self.encoder_init_gain = check_float("encoder_init_gain", encoder_init_gain, minimum=0.0, min_inclusive=False)
         self.value_input = check_choice("value_input", value_input, VALUE_INPUTS)
         check_float("log_std_init", log_std_init)
@@ -277,6 +294,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 value_input=self.value_input,
                 encoder_mean=self.encoder_mean,
                 information_cost=self.information_cost,
+                encoder_log_std_max=self.encoder_log_std_max,
             )
         )
         return data
@@ -321,6 +339,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             value_input=self.value_input,
             encoder_mean=self.encoder_mean,
             information_cost=self.information_cost,
+            encoder_log_std_max=self.encoder_log_std_max,
         )
 
     def _make_ensemble(self) -> PrimitiveEnsemble:

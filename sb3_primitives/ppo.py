@@ -23,7 +23,9 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
 
     :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5; grid {0.001, 0.005, 0.009})
     :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3; same grid)
-    :param reward_split: Competitive update: primitive k learns only from the advantage of its share ``alpha_k r``
+    :param reward_split: Primitive k's policy gradient uses the advantage of its own share ``alpha_k r`` (its value
+        head's GAE) instead of the total advantage. Default False: the total advantage (K value heads' errors do not
+        cancel in one primitive's share; docs/DESIGN.md §2); the competition acts through the selection either way
     :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
     :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
     :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (default: one scale, the total's std: a
@@ -64,7 +66,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         device: th.device | str = "auto",
         beta_ind: float = 0.005,
         beta_reg: float = 0.005,
-        reward_split: bool = True,
+        reward_split: bool = False,
         reward_share_coef: float = 1.0,
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",

@@ -196,7 +196,8 @@ def test_information_terms_lower_costs():
     """beta_ind > 0 with no reward signal lowers the information costs (on CartPole the centered reward share is 0)."""
     env = IdentityEnvBox(eps=0.5, ep_length=20)
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=20, learning_rate=3e-3, vf_coef=0.0, seed=0,
-                beta_ind=1.0, beta_reg=1.0, ent_coef=0.0, policy_kwargs=dict(n_primitives=2, latent_dim=4))  # fmt: skip
+                beta_ind=1.0, beta_reg=1.0, ent_coef=0.0,
+                policy_kwargs=dict(n_primitives=2, latent_dim=4, encoder_log_std_init=0.0))  # fmt: skip  # sigma <= 1: floor 0
     with th.no_grad():
         model.policy.ensemble.encoder.weight[..., : model.policy.latent_dim].mul_(300)  # start with large costs (mean)
     obs = model.policy.obs_to_tensor(np.stack([env.observation_space.sample() for _ in range(64)]))[0]

@@ -50,6 +50,7 @@ def test_load_v0_2_0_model(algo, key, tmp_path):
     expected = json.loads((DATA / "v0_2_0_expected.json").read_text())[key]
     model = algo.load(DATA / f"{key}_v0_2_0.zip")
     assert model.policy.encoder_mean == "linear" and model.policy.information_cost == "sum"
+    assert model.policy.encoder_log_std_max == 2.0
     obs = np.asarray(expected["obs"], dtype=np.float32)
     actions, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actions, np.asarray(expected["actions"]), rtol=1e-5, atol=1e-6)
@@ -63,6 +64,23 @@ def test_load_v0_2_0_model(algo, key, tmp_path):
     reloaded = algo.load(tmp_path / "new.zip")
     assert reloaded.policy_kwargs["encoder_mean"] == "linear" and reloaded.policy_kwargs["information_cost"] == "sum"
     np.testing.assert_allclose(reloaded.predict(obs, deterministic=True)[0], actions)
+
+
+def test_load_v0_3_0_model(tmp_path):
+    """Saved by 0.3.0 (no encoder_log_std_max): keeps its log-std clamp at 2, so the selection weights of states whose
+    encoder log-std is above the 0.4 default (-3) are unchanged; saved again, the clamp is stored."""
+    expected = json.loads((DATA / "v0_3_0_expected.json").read_text())["ppo_pendulum"]
+    model = PPO.load(DATA / "ppo_pendulum_v0_3_0.zip")
+    assert model.policy.encoder_log_std_max == 2.0 and model.policy.encoder_log_std_init == -3.0
+    assert model.reward_split is True  # 0.3's default update, saved with the model (0.4: False)
+    obs = th.as_tensor(np.asarray(expected["obs"], dtype=np.float32))
+    with th.no_grad():
+        outputs = model.policy.ensemble(obs)
+    assert (outputs.log_std > -3.0).any(), "the fixture must have log-stds above -3 for this test to mean anything"
+    th.testing.assert_close(outputs.log_alpha, th.as_tensor(expected["log_alpha"]), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(model.predict(obs.numpy(), deterministic=True)[0], expected["actions"], rtol=1e-5, atol=1e-6)
+    model.save(tmp_path / "new.zip")
+    assert PPO.load(tmp_path / "new.zip").policy_kwargs["encoder_log_std_max"] == 2.0
 
 
 def _source_hash(function) -> str:

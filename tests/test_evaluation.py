@@ -73,9 +73,10 @@ def test_evaluate_success_not_biased_to_short_episodes():
 def test_evaluate_success_usage_follows_the_acting_primitive():
     env = make_vec_env("Primitives-FourRooms2Goals-v0", n_envs=2, seed=0)
     model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, policy_kwargs=dict(n_primitives=4, net_arch=[16]), device="cpu")
-    # primitive 2's encoder mean far from 0: the largest KL, so it holds almost all of alpha = softmax(L) and acts
+    # primitive 2's encoder noise far below the others' (log-std -10 vs -3): the largest KL, so it holds almost all
+    # of alpha = softmax(L) and acts
     with th.no_grad():
-        model.policy.ensemble.encoder.bias[2, : model.policy.latent_dim].fill_(6.0)  # mean of primitive 2
+        model.policy.ensemble.encoder.bias[2].fill_(-10.0)  # the log-std of primitive 2 (encoder_mean="trunk")
     for deterministic in (True, False):
         result = evaluate_success(model, env, n_episodes=2, deterministic=deterministic)
         assert result.usage is not None

@@ -477,3 +477,26 @@ def test_normalize_advantages():
     th.testing.assert_close(per.std(0), th.ones(3), atol=1e-4, rtol=0)
     with pytest.raises(ValueError, match="advantage_normalization"):
         PPO("MlpPolicy", "CartPole-v1", advantage_normalization="own")
+
+
+def test_encoder_log_std_max():
+    """Default: the encoder's log-std never exceeds its initial value (the noise cannot drown the trunk's signal), so
+    L_k per dimension keeps the floor 0.5 (sigma_0^2 - 1) - log sigma_0; below the clamp the log-std still learns."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(16)]))
+    policy = make_policy(env, n_primitives=2, net_arch=[8])
+    assert policy.encoder_log_std_max == policy.encoder_log_std_init == -3.0
+    wide = make_policy(env, n_primitives=2, net_arch=[8], encoder_log_std_max=2.0)
+    wide.load_state_dict(policy.state_dict())
+    with th.no_grad():
+        for p in (policy, wide):
+            p.ensemble.encoder.bias.copy_(th.tensor([[1.0] * 4 + [-5.0] * 4, [-5.0] * 8]))  # log-std 1 / -5
+        clamped, free = policy.ensemble(obs), wide.ensemble(obs)
+    assert clamped.log_std.max() <= -3.0 and free.log_std.max() > 0.5
+    th.testing.assert_close(clamped.log_std[:, 1], free.log_std[:, 1])  # below the clamp: unchanged
+    floor = 0.5 * (np.exp(-6.0) - 1) + 3.0
+    assert clamped.info_costs.min() >= floor - 1e-6
+    # below the clamp, the information cost's gradient reaches the log-std layer
+    policy.zero_grad()
+    policy.ensemble(obs).info_costs[:, 1].sum().backward()
+    assert policy.ensemble.encoder.bias.grad[1].abs().min() > 0

@@ -109,6 +109,20 @@ def test_encoder_log_std_init_outside_clamp_refused(value):
         PPO("MlpPolicy", "CartPole-v1", policy_kwargs=dict(encoder_log_std_init=value))
 
 
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(encoder_log_std_max=2.5), r"encoder_log_std_max must be a finite number > -10 and <= 2, got 2.5"),
+        (dict(encoder_log_std_max=-10.0), r"encoder_log_std_max must be a finite number > -10 and <= 2"),
+        (dict(encoder_log_std_max=float("nan")), r"encoder_log_std_max must be a finite number"),
+        (dict(encoder_log_std_init=-1.0, encoder_log_std_max=-2.0), r"encoder_log_std_init must be .* <= -2"),
+    ],
+)
+def test_encoder_log_std_max_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PPO("MlpPolicy", "CartPole-v1", policy_kwargs=kwargs)
+
+
 # --- case 5: 2-D Box actions and empty batches ------------------------------------------------------------------------------
 @pytest.mark.parametrize("algo", [PPO, A2C])
 def test_2d_box_actions(algo):

@@ -1,8 +1,9 @@
 """Learning tests: PrimitivesPPO / PrimitivesA2C train for real and reach a reward threshold.
 
 Budgets and thresholds were measured on 2 cores (seeded): e.g. PPO CartPole 8k steps -> ~400, A2C CartPole 10k ->
-~440, PPO IdentityEnvBox 10k -> ~70, A2C IdentityEnvBox 10k -> ~34 (a random policy gets ~10 on IdentityEnvBox with
-eps=0.1 and ~20 on CartPole). The thresholds keep a wide margin.
+~440, A2C IdentityEnvBox 10k -> ~34 (a random policy gets ~10 on IdentityEnvBox with eps=0.1 and ~20 on CartPole).
+PPO IdentityEnvBox runs 20k steps: at 10k, stock SB3 PPO with the same arguments gets 19 / 32 / 22 (seeds 0-2), at 20k
+37 / 100 / 39 and the primitives (0.4 defaults) 48 / 50 / 80. The thresholds keep a wide margin.
 """
 
 import pytest
@@ -20,7 +21,7 @@ def box_env():
 CASES = {
     "ppo-discrete": (PPO, "CartPole-v1", 4, 8_000, 150, dict(n_steps=128, batch_size=128, learning_rate=1e-3), {}),
     "a2c-discrete": (A2C, "CartPole-v1", 8, 10_000, 100, dict(n_steps=8, learning_rate=1e-3), {}),
-    "ppo-continuous": (PPO, box_env, 4, 10_000, 40, dict(n_steps=128, batch_size=128, learning_rate=1e-3), {}),
+    "ppo-continuous": (PPO, box_env, 4, 20_000, 40, dict(n_steps=128, batch_size=128, learning_rate=1e-3), {}),
     "a2c-continuous": (
         A2C, box_env, 8, 10_000, 20, dict(n_steps=8, learning_rate=1e-3, normalize_advantage=True), dict(log_std_init=-0.5)
     ),

@@ -56,7 +56,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         device: th.device | str = "auto",
         beta_ind: float = 0.005,
         beta_reg: float = 0.005,
-        reward_split: bool = True,
+        reward_split: bool = False,
         reward_share_coef: float = 1.0,
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
