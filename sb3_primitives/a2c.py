@@ -28,6 +28,8 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         cancel in one primitive's share; docs/DESIGN.md §2); the competition acts through the selection either way
     :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``)
     :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
+    :param reward_share_scale: ``"advantage"``: with ``normalize_advantage``, that term's rewards are divided by the
+        advantages' std, as the policy gradient is (eq. 5's ratio of the two; docs/DESIGN.md §2); ``"none"``: raw (0.3)
     :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (default: one scale, the total's std: a
         rarely active primitive keeps a small advantage) or ``"per_primitive"`` (each primitive's advantage by its own
         std, so its surrogate has SB3's scale); losses.normalize_advantages
@@ -69,12 +71,19 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         reward_share_coef: float = 1.0,
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
+        reward_share_scale: str = "advantage",
         _init_setup_model: bool = True,
     ):
         if use_sde:
             raise ValueError("use_sde=True is not supported by PrimitivesA2C: use use_sde=False")
         self._init_primitives(
-            beta_ind, beta_reg, reward_split, reward_share_coef, reward_share_baseline, advantage_normalization
+            beta_ind,
+            beta_reg,
+            reward_split,
+            reward_share_coef,
+            reward_share_baseline,
+            advantage_normalization,
+            reward_share_scale,
         )
         super().__init__(
             policy,

@@ -9,7 +9,8 @@ and the minimised loss is::
 
     loss = sum_k surrogate_k(A_k)                  E[r_k] through pi (k-isolated log-prob, own advantage A_k);
                                                    reward_split=False (default): surrogate(A), A = sum_k A_k
-         + reward_share_coef * share_loss          E[r_k] through alpha_k (the reward split's direct gradient)
+         + reward_share_coef * share_loss          E[r_k] through alpha_k (the reward split's direct gradient);
+                                                   its rewards / std(A) when the advantages are normalised
          + vf_coef * sum_k (V_k - R_k)^2           K value heads on their reward shares
          + ent_coef * (-H(pi))
          + beta_ind * mean_B sum_k L_k
@@ -95,6 +96,7 @@ def l_reg_lse_form(info_costs: th.Tensor) -> th.Tensor:
 
 
 REWARD_SHARE_BASELINES = ("mean", "none")
+REWARD_SHARE_SCALES = ("advantage", "none")
 
 
 def reward_share_loss(
@@ -196,6 +198,7 @@ class LossCoefficients(NamedTuple):
     reward_share_coef: float
     reward_share_baseline: str = "mean"
     reward_split: bool = False
+    reward_share_scale: str = "advantage"
     normalize_advantage: bool = True
     advantage_normalization: str = "shared"
 
@@ -231,7 +234,10 @@ def primitive_losses(
     values_k = outputs.values
     # Normalize advantage: one shared scale (docs/DESIGN.md §2)
     advantages_k = rollout_data.advantages_k
+    share_scale = None
     if coefs.normalize_advantage and len(advantages_k) > 1:
+        if coefs.reward_share_scale == "advantage":  # the share term keeps its ratio to the policy gradient (eq. 5)
+            share_scale = advantages_k.sum(-1).std() + 1e-8
         advantages_k = normalize_advantages(advantages_k, coefs.advantage_normalization)
 
     # E[r_k] through pi: primitive k's log-prob with every other primitive detached, its own advantage
@@ -262,9 +268,8 @@ def primitive_losses(
     info_ind, info_reg = information_terms(outputs.info_costs, outputs.log_alpha.exp())
     # E[r_k] through alpha_k: the direct gradient of the reward split (information gating only)
     if information_gate and coefs.reward_share_coef > 0:
-        share_loss = reward_share_loss(
-            outputs.gate_logits, rollout_data.env_rewards, coefs.reward_share_baseline, log_alpha_rows
-        )
+        env_rewards = rollout_data.env_rewards if share_scale is None else rollout_data.env_rewards / share_scale
+        share_loss = reward_share_loss(outputs.gate_logits, env_rewards, coefs.reward_share_baseline, log_alpha_rows)
     else:
         share_loss = th.zeros((), device=log_prob.device)
     share_cov = reward_share_covariance(outputs.log_alpha.detach().exp(), rollout_data.env_rewards)

@@ -25,7 +25,13 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
 from sb3_primitives.checks import check_bool, check_choice, check_float
-from sb3_primitives.losses import ADVANTAGE_NORMALIZATIONS, REWARD_SHARE_BASELINES, LossCoefficients, primitive_losses
+from sb3_primitives.losses import (
+    ADVANTAGE_NORMALIZATIONS,
+    REWARD_SHARE_BASELINES,
+    REWARD_SHARE_SCALES,
+    LossCoefficients,
+    primitive_losses,
+)
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
 from sb3_primitives.usage import record_usage, usage_statistics
 
@@ -95,6 +101,9 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
     :param reward_share_baseline: ``"mean"`` (subtract the batch's mean reward in that term) or ``"none"``
     :param advantage_normalization: With ``normalize_advantage``: ``"shared"`` (one scale, the total advantage's std)
         or ``"per_primitive"`` (each primitive's own std)
+    :param reward_share_scale: With ``normalize_advantage``: ``"advantage"`` (the reward-share term's rewards are
+        divided by the total advantage's std, the factor the policy gradient is divided by, so that the two gradients
+        of ``E[r_k]`` keep eq. 5's ratio) or ``"none"`` (raw rewards, 0.3)
     """
 
     policy: InfoBottleneckEnsemblePolicy
@@ -110,6 +119,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         reward_share_coef: float,
         reward_share_baseline: str,
         advantage_normalization: str = "shared",
+        reward_share_scale: str = "advantage",
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
@@ -119,6 +129,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         self.advantage_normalization = check_choice(
             "advantage_normalization", advantage_normalization, ADVANTAGE_NORMALIZATIONS
         )
+        self.reward_share_scale = check_choice("reward_share_scale", reward_share_scale, REWARD_SHARE_SCALES)
 
     @property
     def _n_train_epochs(self) -> int:
@@ -205,17 +216,22 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         """
         SB3's ``load``. A model saved before 0.3 (no ``encoder_mean`` in its ``policy_kwargs``) keeps what it was:
         ``encoder_mean="linear"`` (its mean layer) and ``information_cost="sum"`` (the defaults were changed in 0.3);
-        one saved before 0.4 (no ``encoder_log_std_max``) keeps the log-std clamp at 2.
+        one saved before 0.4 (no ``encoder_log_std_max``) keeps the log-std clamp at 2 and the raw rewards in the
+        reward-share term (``reward_share_scale="none"``).
         """
         custom_objects = dict(custom_objects or {})
-        policy_kwargs = _saved_data(path).get("policy_kwargs")
+        data = _saved_data(path)
+        policy_kwargs = data.get("policy_kwargs")
         if "policy_kwargs" not in custom_objects and isinstance(policy_kwargs, dict):
             if "encoder_mean" not in policy_kwargs:
                 policy_kwargs = {**PRE_0_3_POLICY_KWARGS, **policy_kwargs}
             if "encoder_log_std_max" not in policy_kwargs:
                 policy_kwargs = {**PRE_0_4_POLICY_KWARGS, **policy_kwargs}
             custom_objects["policy_kwargs"] = policy_kwargs
-        return super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        if "reward_share_scale" not in data:  # saved before 0.4: raw rewards in the reward-share term
+            model.reward_share_scale = "none"
+        return model
 
     def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: th.device | str = "auto") -> None:
         """
@@ -369,6 +385,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             reward_split=self.reward_split,
             normalize_advantage=self.normalize_advantage,
             advantage_normalization=getattr(self, "advantage_normalization", "shared"),  # absent in 0.1.0 saves
+            reward_share_scale=getattr(self, "reward_share_scale", "none"),
         )
 
     def train(self) -> None:

@@ -73,6 +73,7 @@ def test_load_v0_3_0_model(tmp_path):
     model = PPO.load(DATA / "ppo_pendulum_v0_3_0.zip")
     assert model.policy.encoder_log_std_max == 2.0 and model.policy.encoder_log_std_init == -3.0
     assert model.reward_split is True  # 0.3's default update, saved with the model (0.4: False)
+    assert model.reward_share_scale == "none"  # not saved by 0.3: its raw rewards in the reward-share term
     obs = th.as_tensor(np.asarray(expected["obs"], dtype=np.float32))
     with th.no_grad():
         outputs = model.policy.ensemble(obs)
@@ -80,7 +81,8 @@ def test_load_v0_3_0_model(tmp_path):
     th.testing.assert_close(outputs.log_alpha, th.as_tensor(expected["log_alpha"]), rtol=1e-5, atol=1e-5)
     np.testing.assert_allclose(model.predict(obs.numpy(), deterministic=True)[0], expected["actions"], rtol=1e-5, atol=1e-6)
     model.save(tmp_path / "new.zip")
-    assert PPO.load(tmp_path / "new.zip").policy_kwargs["encoder_log_std_max"] == 2.0
+    reloaded = PPO.load(tmp_path / "new.zip")
+    assert reloaded.policy_kwargs["encoder_log_std_max"] == 2.0 and reloaded.reward_share_scale == "none"
 
 
 def _source_hash(function) -> str:

@@ -18,12 +18,14 @@ from sb3_primitives import A2C, PPO, InfoBottleneckEnsembleCnnPolicy, InfoBottle
 from sb3_primitives.distributions import SELECTION_MODES
 from sb3_primitives.ensemble import PrimitiveAxis
 from sb3_primitives.losses import (
+    REWARD_SHARE_SCALES,
     a2c_surrogate,
     information_terms,
     isolate,
     isolated_log_prob,
     l_reg_lse_form,
     ppo_surrogate,
+    primitive_losses,
     reward_share_loss,
 )
 
@@ -141,6 +143,31 @@ def test_reward_share_term():
         reward_share_loss(info_costs, th.ones(16), baseline).backward()
         assert (info_costs.grad.abs().max() < 1e-7) == expect_zero
         assert expect_zero or (info_costs.grad < 0).all()
+
+
+@pytest.mark.parametrize("normalize_advantage", [True, False])
+def test_reward_share_scale(normalize_advantage: bool):
+    """reward_share_scale="advantage": with normalised advantages, the reward-share term is the raw one divided by
+    the total advantage's std (the policy gradient's divisor); without normalisation both scales give the raw term."""
+    model = PPO("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=64, seed=0, normalize_advantage=normalize_advantage)
+    model.learn(64)
+    batch = next(model.rollout_buffer.get(64))
+    terms = {}
+    for scale in REWARD_SHARE_SCALES:
+        model.reward_share_scale = scale
+        with th.no_grad():
+            terms[scale] = primitive_losses(model.policy, batch, a2c_surrogate_fn, model._loss_coefficients())
+    raw = terms["none"]["reward_share_loss"]
+    assert raw.abs() > 0
+    divisor = batch.advantages_k.sum(-1).std() + 1e-8 if normalize_advantage else 1.0
+    th.testing.assert_close(terms["advantage"]["reward_share_loss"], raw / divisor)
+    th.testing.assert_close(terms["advantage"]["policy_loss"], terms["none"]["policy_loss"])
+    with pytest.raises(ValueError, match="reward_share_scale"):
+        PPO("MlpPolicy", "Pendulum-v1", reward_share_scale="std")
+
+
+def a2c_surrogate_fn(log_prob_k, old_log_prob, advantages_k):
+    return a2c_surrogate(log_prob_k, advantages_k), None
 
 
 def test_isolate():

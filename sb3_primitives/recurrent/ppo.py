@@ -60,6 +60,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         reward_share_coef: float = 1.0,
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
+        reward_share_scale: str = "advantage",
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -94,6 +95,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
             reward_share_coef=reward_share_coef,
             reward_share_baseline=reward_share_baseline,
             advantage_normalization=advantage_normalization,
+            reward_share_scale=reward_share_scale,
             _init_setup_model=_init_setup_model,
         )
 
