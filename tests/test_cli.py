@@ -135,13 +135,22 @@ def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
     command = [sys.executable, "-m", "sb3_primitives", "train", "--algo", "primitives_ppo", "--env", FR, "--seed", "0",
                "--timesteps", "10000000", "--log-dir", str(tmp_path), "--eval-freq", "-1", "--eval-episodes", "1",
                "--log-interval", "1", *SMALL_PPO]  # fmt: skip
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    progress = run_folder(tmp_path, "primitives_ppo", FR) / "progress.csv"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (progress.is_file() and len(progress.read_text().splitlines()) > 2):
-        time.sleep(0.2)
-    process.send_signal(signal.SIGINT)
-    _, stderr = process.communicate(timeout=120)
+    # The child's output goes to files: a full pipe cannot block it while this test waits.
+    out_path, err_path = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
+    with open(out_path, "w") as out, open(err_path, "w") as err:
+        process = subprocess.Popen(command, stdout=out, stderr=err, text=True, env=ENV)
+        progress = run_folder(tmp_path, "primitives_ppo", FR) / "progress.csv"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (progress.is_file() and len(progress.read_text().splitlines()) > 2):
+            time.sleep(0.2)
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+            raise AssertionError(f"no exit 120 s after SIGINT; stderr: {err_path.read_text()[-3000:]}") from None
+    stderr = err_path.read_text()
     assert process.returncode == 0, stderr[-3000:]
     model = PPO.load(run_folder(tmp_path, "primitives_ppo", FR) / f"{FR}.zip", device="cpu")
     assert 0 < model.num_timesteps < 10_000_000
