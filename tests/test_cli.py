@@ -135,10 +135,19 @@ def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
     command = [sys.executable, "-m", "sb3_primitives", "train", "--algo", "primitives_ppo", "--env", FR, "--seed", "0",
                "--timesteps", "10000000", "--log-dir", str(tmp_path), "--eval-freq", "-1", "--eval-episodes", "1",
                "--log-interval", "1", *SMALL_PPO]  # fmt: skip
-    # The child's output goes to files: a full pipe cannot block it while this test waits.
+    # The child's output goes to files: a full pipe cannot block it while this test waits. Its SIGINT disposition is
+    # reset: an ignored SIGINT is inherited through exec (seen under pytest-xdist in CI: the child trained on for
+    # 120 s after the signal), and a user's Ctrl-C reaches a CLI started from a terminal with the default one.
     out_path, err_path = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
     with open(out_path, "w") as out, open(err_path, "w") as err:
-        process = subprocess.Popen(command, stdout=out, stderr=err, text=True, env=ENV)
+        process = subprocess.Popen(
+            command,
+            stdout=out,
+            stderr=err,
+            text=True,
+            env=ENV,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         progress = run_folder(tmp_path, "primitives_ppo", FR) / "progress.csv"
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not (progress.is_file() and len(progress.read_text().splitlines()) > 2):
