@@ -100,7 +100,11 @@ REWARD_SHARE_SCALES = ("advantage", "none")
 
 
 def reward_share_loss(
-    gate_logits: th.Tensor, env_rewards: th.Tensor, baseline: str = "mean", log_alpha_rows: th.Tensor | None = None
+    gate_logits: th.Tensor,
+    env_rewards: th.Tensor,
+    baseline: str = "mean",
+    log_alpha_rows: th.Tensor | None = None,
+    scale: th.Tensor | None = None,
 ) -> th.Tensor:
     """
     ``-mean_t sum_k (r_t - b) alpha_k(s_t)`` with k-isolated alpha: the direct gradient of the reward share
@@ -113,12 +117,15 @@ def reward_share_loss(
     :param env_rewards: Environment rewards ``(B,)``
     :param baseline: ``"mean"`` or ``"none"``
     :param log_alpha_rows: ``isolated_log_alpha(gate_logits, "information")`` if already computed
+    :param scale: Divides the (centred) rewards: the advantages' std with ``reward_share_scale="advantage"``
     :return: scalar loss
     """
     if log_alpha_rows is None:
         log_alpha_rows = isolated_log_alpha(gate_logits, "information")
     own_alpha = log_alpha_rows.diagonal(dim1=1, dim2=2).exp()  # (B, K): alpha_k, differentiable through L_k only
     rewards = env_rewards - env_rewards.mean() if baseline == "mean" else env_rewards
+    if scale is not None:  # after centring: a constant reward gives exactly 0
+        rewards = rewards / scale
     return -(own_alpha * rewards.unsqueeze(-1)).sum(-1).mean()
 
 
@@ -268,8 +275,9 @@ def primitive_losses(
     info_ind, info_reg = information_terms(outputs.info_costs, outputs.log_alpha.exp())
     # E[r_k] through alpha_k: the direct gradient of the reward split (information gating only)
     if information_gate and coefs.reward_share_coef > 0:
-        env_rewards = rollout_data.env_rewards if share_scale is None else rollout_data.env_rewards / share_scale
-        share_loss = reward_share_loss(outputs.gate_logits, env_rewards, coefs.reward_share_baseline, log_alpha_rows)
+        share_loss = reward_share_loss(
+            outputs.gate_logits, rollout_data.env_rewards, coefs.reward_share_baseline, log_alpha_rows, share_scale
+        )
     else:
         share_loss = th.zeros((), device=log_prob.device)
     share_cov = reward_share_covariance(outputs.log_alpha.detach().exp(), rollout_data.env_rewards)

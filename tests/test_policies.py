@@ -143,6 +143,9 @@ def test_reward_share_term():
         reward_share_loss(info_costs, th.ones(16), baseline).backward()
         assert (info_costs.grad.abs().max() < 1e-7) == expect_zero
         assert expect_zero or (info_costs.grad < 0).all()
+    info_costs.grad = None  # scaled (reward_share_scale="advantage"): CartPole's reward gives exactly 0
+    reward_share_loss(info_costs, th.ones(16), "mean", scale=th.tensor(0.3)).backward()
+    assert (info_costs.grad == 0).all()
 
 
 @pytest.mark.parametrize("normalize_advantage", [True, False])
