@@ -27,7 +27,7 @@ except ImportError:  # pragma: no cover - the envs package is optional at import
 PPO = PrimitivesPPO
 A2C = PrimitivesA2C
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
 
 __all__ = [
     "A2C",

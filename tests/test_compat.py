@@ -74,6 +74,7 @@ def test_load_v0_3_0_model(tmp_path):
     assert model.policy.encoder_log_std_max == 2.0 and model.policy.encoder_log_std_init == -3.0
     assert model.reward_split is True  # 0.3's default update, saved with the model (0.4: False)
     assert model.reward_share_scale == "none"  # not saved by 0.3: its raw rewards in the reward-share term
+    assert model.reward_share_coef == 1.0  # saved with the model (0.5 default: 0.1)
     obs = th.as_tensor(np.asarray(expected["obs"], dtype=np.float32))
     with th.no_grad():
         outputs = model.policy.ensemble(obs)
@@ -83,6 +84,7 @@ def test_load_v0_3_0_model(tmp_path):
     model.save(tmp_path / "new.zip")
     reloaded = PPO.load(tmp_path / "new.zip")
     assert reloaded.policy_kwargs["encoder_log_std_max"] == 2.0 and reloaded.reward_share_scale == "none"
+    assert reloaded.reward_share_coef == 1.0
 
 
 def _source_hash(function) -> str:

@@ -57,7 +57,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         beta_ind: float = 0.005,
         beta_reg: float = 0.005,
         reward_split: bool = False,
-        reward_share_coef: float = 1.0,
+        reward_share_coef: float = 0.1,
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
         reward_share_scale: str = "advantage",
