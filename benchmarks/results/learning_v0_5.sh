@@ -55,3 +55,11 @@ python benchmarks/learning.py --report --out $R/learning_v0_5_share_sweep.json -
   --variants stock v0_4 rs1 rs03 rs01 rs0 b001 --x2 v0_4 rs03 rs01 --seeds 0 1 2 3 4 5 6 7 8 9 > $R/learning_v0_5_share_sweep.txt
 python benchmarks/learning.py --report --out $R/learning_v0_5_share_sweep.json --cases 'identity_*' fourrooms-ppo bandits-ppo \
   --variant "$V_RS01" --variant "$V_RS03" --variants stock rs03 rs01 --x2 rs03 rs01 >> $R/learning_v0_5_share_sweep.txt
+# 6. Pendulum evaluated with each model's mode (predict(deterministic=True): the ensemble's argmax-alpha primitive's
+#    decoder mode at z = mu) -> learning_v0_5_pendulum_deterministic.{json,txt}; training is the same as in 1-2
+python benchmarks/learning.py --cases pendulum-ppo --variants stock rs01 --x2 rs01 --seeds 0 1 2 3 4 --deterministic \
+  --variant "$V_RS01" --out $L/pend_det.json --resume
+# 7. The Four-rooms continual curriculum (2 -> 4 -> 8 goals, thresholds 100 / 100 / 60 %, A2C, K=2 with the example's
+#    latent_dim=16, 0.5's algorithm defaults) against flat A2C -> fourrooms_continual_v0_5.json
+python examples/fourrooms_continual.py --timesteps 100000 --seeds 0 1 2 3 4 --eval-episodes 100 \
+  --json $R/fourrooms_continual_v0_5.json
