@@ -26,8 +26,8 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     :param reward_split: Primitive k's policy gradient uses the advantage of its own share ``alpha_k r`` (its value
         head's GAE) instead of the total advantage. Default False: the total advantage (K value heads' errors do not
         cancel in one primitive's share; docs/DESIGN.md §2); the competition acts through the selection either way
-    :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``). Default
-        0.1 (0.5; eq. 5's weight is 1.0, which slowed Pendulum: docs/DESIGN.md §2)
+    :param reward_share_coef: Weight of the reward-share term (the direct gradient of ``r_k = alpha_k r``), default
+        0.1 since 0.5 (eq. 5's weight is 1.0, which slowed Pendulum: docs/DESIGN.md §2)
     :param reward_share_baseline: ``"mean"``: that term uses ``r - mean(r)`` over the batch; ``"none"``: raw ``r``
     :param reward_share_scale: ``"advantage"``: with ``normalize_advantage``, that term's rewards are divided by the
         advantages' std, as the policy gradient is (eq. 5's ratio of the two; docs/DESIGN.md §2); ``"none"``: raw (0.3)
