@@ -63,3 +63,5 @@ python benchmarks/learning.py --cases pendulum-ppo --variants stock rs01 --x2 rs
 #    latent_dim=16, 0.5's algorithm defaults) against flat A2C -> fourrooms_continual_v0_5.json
 python examples/fourrooms_continual.py --timesteps 100000 --seeds 0 1 2 3 4 --eval-episodes 100 \
   --json $R/fourrooms_continual_v0_5.json
+# 8. Quick mode against 0.4's (stdout without the per-run lines -> learning_quick_v0_5.txt)
+python benchmarks/learning.py --quick --out $R/learning_quick_v0_5.json --compare $R/learning_quick_v0_4.json
