@@ -14,6 +14,7 @@ id                                   env                                        
 ``Primitives-FourRooms8Goals-v0``    Four-rooms, 8 hidden goals (all rooms, nested)        appendix E
 ``Primitives-FourRoomsOpposite-v0``  Four-rooms, 2 goals in opposite rooms: needs memory   not in paper
 ``Primitives-MovingBandits-v0``      2D moving bandits                                     appendix D
+``Primitives-TwoContext-v0``         CartPole, actions swapped in an observed context      not in paper
 ``Primitives-AntArena-v0``           ant, open arena, motion reward (phase 1), no success  appendix F
 ``Primitives-AntCross3-v0``          ant cross maze, 3 goals                               appendix F
 ``Primitives-AntCross10-v0``         ant cross maze, 10 goals                              appendix F
@@ -22,6 +23,8 @@ id                                   env                                        
 ``Primitives-FourRooms-v0`` / ``-v1`` / ``-v2`` are deprecated aliases of the 2 / 4 / 8-goal ids (kept for one
 release; making them warns with a ``FutureWarning`` naming the new id). :data:`REPORTS_SUCCESS` lists the ids whose
 episodes end with ``info["is_success"]`` (every id but ``Primitives-AntArena-v0``, a motion task without a goal).
+``Primitives-TwoContext-v0`` (:data:`BENCHMARK_IDS`) is a task of ``benchmarks/specialization.py``, not the paper's:
+it is not in :data:`ENV_IDS` and is measured by its return.
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ _LAZY = {
     "AntArenaEnv": "antarena",
     "AntCrossMazeEnv": "antmaze",
     "CROSS_MAZE": "antmaze",
+    "TwoContextCartPoleEnv": "contexts",
 }
 
 ENV_IDS: tuple[str, ...] = (
@@ -69,6 +73,8 @@ MINIGRID_IDS = ENV_IDS[:3]
 #: the nested Four-rooms tasks (2, 4, 8 goals: the paper's continual curriculum) and the memory task
 FOUR_ROOMS_IDS = ENV_IDS[3:7]
 ANT_IDS = ENV_IDS[8:]
+#: tasks of the specialisation benchmark that are not the paper's (not in ENV_IDS: no yaml entry, no paper evaluation)
+BENCHMARK_IDS: tuple[str, ...] = ("Primitives-TwoContext-v0",)
 #: deprecated id -> its new id (kept for one release)
 DEPRECATED_IDS: dict[str, str] = {
     "Primitives-FourRooms-v0": "Primitives-FourRooms2Goals-v0",
@@ -105,6 +111,8 @@ def register_envs() -> None:
         kwargs = dict(registry[new_id].kwargs, new_id=new_id)
         _register(old_id, f"{_PKG}.fourrooms:make_deprecated_four_rooms", kwargs=kwargs)
     _register("Primitives-MovingBandits-v0", f"{_PKG}.bandits:MovingBanditsEnv")
+    # a task with a known structure (one primitive per context), for benchmarks/specialization.py
+    _register("Primitives-TwoContext-v0", f"{_PKG}.contexts:TwoContextCartPoleEnv", max_episode_steps=500)
     # AntMaze: 500 steps, the paper's default time limit; classes import mujoco / gymnasium-robotics lazily
     _register("Primitives-AntArena-v0", f"{_PKG}.antarena:AntArenaEnv", max_episode_steps=500)
     _register("Primitives-AntCross3-v0", f"{_PKG}.antmaze:AntCrossMazeEnv", max_episode_steps=500, kwargs={"num_goals": 3})
@@ -115,6 +123,7 @@ register_envs()
 
 __all__ = [
     "ANT_IDS",
+    "BENCHMARK_IDS",
     "DEPRECATED_IDS",
     "ENV_IDS",
     "FOUR_ROOMS_IDS",
