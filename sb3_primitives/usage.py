@@ -96,6 +96,86 @@ def usage_statistics(alphas: np.ndarray, chosen: np.ndarray, info_costs: np.ndar
     )
 
 
+def normalized_mutual_information(x: np.ndarray, y: np.ndarray) -> float:
+    """
+    ``I(X; Y) / min(H(X), H(Y))`` of two discrete sequences, from their empirical joint distribution: 1 when one
+    determines the other (a primitive per label, or a label per primitive), 0 when they are independent. 0 when either
+    is constant (it then shares no information with anything).
+
+    :param x: ``(n,)`` non-negative integers (the acting primitive)
+    :param y: ``(n,)`` non-negative integers (the label)
+    :return: the NMI in ``[0, 1]``
+    """
+    x, y = np.asarray(x).reshape(-1), np.asarray(y).reshape(-1)
+    if x.shape != y.shape or x.size == 0:
+        raise ValueError(f"x and y must be non-empty and of one length, got {x.shape} and {y.shape}")
+    for name, v in (("x", x), ("y", y)):
+        if not np.issubdtype(v.dtype, np.integer) or v.min() < 0:
+            raise ValueError(f"{name} must hold non-negative integers, got dtype {v.dtype} and minimum {v.min()}")
+    joint = np.zeros((x.max() + 1, y.max() + 1))
+    np.add.at(joint, (x, y), 1.0)
+    joint /= x.size
+    px, py = joint.sum(1), joint.sum(0)
+
+    def entropy(p: np.ndarray) -> float:
+        p = p[p > 0]
+        return float(-(p * np.log(p)).sum())
+
+    hx, hy = entropy(px), entropy(py)
+    if min(hx, hy) <= 1e-12:
+        return 0.0
+    nz = joint > 0
+    mutual = float((joint[nz] * np.log(joint[nz] / np.outer(px, py)[nz])).sum())
+    return float(np.clip(mutual / min(hx, hy), 0.0, 1.0))
+
+
+def specialization_statistics(
+    alphas: np.ndarray,
+    chosen: np.ndarray,
+    info_costs: np.ndarray,
+    labels: np.ndarray | None = None,
+    episode_starts: np.ndarray | None = None,
+) -> dict[str, Any]:
+    """
+    How sharply and by what the primitives are selected, over a set of steps (``benchmarks/specialization.py``).
+
+    :param alphas: Selection weights ``(n, K)``
+    :param chosen: Acting primitive ``(n,)``
+    :param info_costs: ``L_k`` ``(n, K)``
+    :param labels: A label per step ``(n,)`` (non-negative integers: the context, the room, the sub-task), or None
+    :param episode_starts: ``(n,)`` booleans, True on an episode's first step (the steps of one episode are
+        consecutive); None: one episode
+    :return: :func:`usage_statistics` plus ``max_alpha`` (mean of ``max_k alpha_k``), ``least_used`` (smallest
+        usage share), ``info_cost_spread`` (mean per-step ``max_k L_k - min_k L_k``), ``coherence`` (share of steps,
+        after an episode's first, whose acting primitive is the previous step's; None without such a step) and, with
+        labels, ``nmi`` (:func:`normalized_mutual_information` of acting primitive and label)
+    """
+    stats = usage_statistics(alphas, chosen, info_costs)
+    k = stats["n_primitives"]
+    alphas = np.asarray(alphas, dtype=np.float64).reshape(-1, k)
+    info_costs = np.asarray(info_costs, dtype=np.float64).reshape(-1, k)
+    chosen = np.asarray(chosen).reshape(-1)
+    n = chosen.shape[0]
+    starts = np.zeros(n, dtype=bool) if episode_starts is None else np.asarray(episode_starts, dtype=bool).reshape(-1)
+    if starts.shape[0] != n:
+        raise ValueError(f"episode_starts must have one entry per step ({n}), got {starts.shape[0]}")
+    starts[0] = True
+    continuing = ~starts[1:]
+    same = chosen[1:] == chosen[:-1]
+    stats.update(
+        max_alpha=float(alphas.max(-1).mean()),
+        least_used=float(min(stats["usage"])),
+        info_cost_spread=float((info_costs.max(-1) - info_costs.min(-1)).mean()),
+        coherence=float(same[continuing].mean()) if continuing.any() else None,
+    )
+    if labels is not None:
+        labels = np.asarray(labels).reshape(-1)
+        if labels.shape[0] != n:
+            raise ValueError(f"labels must have one entry per step ({n}), got {labels.shape[0]}")
+        stats["nmi"] = normalized_mutual_information(chosen, labels)
+    return stats
+
+
 def record_usage(logger: Logger, stats: dict[str, Any], prefix: str = LOG_PREFIX) -> None:
     """
     Write usage statistics to SB3's logger as ``{prefix}/usage_{k}``, ``{prefix}/alpha_{k}``,
@@ -514,8 +594,10 @@ __all__ = [
     "is_primitives_model",
     "load_evaluation",
     "load_usage",
+    "normalized_mutual_information",
     "record_usage",
     "spatial_usage",
+    "specialization_statistics",
     "task_boundaries",
     "usage_over_training",
     "usage_per_task",
