@@ -441,3 +441,33 @@ def test_extractor_vmap_over_stacked_copies():
 def test_channels_first_wrapper_rejects_non_minigrid():
     with pytest.raises(TypeError, match="image"):
         ChannelsFirstImageWrapper(FourRoomsEnv())
+
+
+def test_two_context_swaps_actions_and_labels():
+    from sb3_primitives.envs import BENCHMARK_IDS, TwoContextCartPoleEnv
+
+    assert "Primitives-TwoContext-v0" in BENCHMARK_IDS and "Primitives-TwoContext-v0" not in E.ENV_IDS
+    env = gym.make("Primitives-TwoContext-v0")
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    assert env.spec.max_episode_steps == 500
+    seen = set()
+    for seed in range(12):
+        obs, info = env.reset(seed=seed)
+        context = info["context"]
+        seen.add(context)
+        assert obs[4 + context] == 1.0 and obs[5 - context] == 0.0
+        # Action 1 pushes right in context 0 and left in context 1: the pole's velocity after one push tells
+        cart_velocity_before = obs[1]
+        obs, _, _, _, info = env.step(1)
+        assert info["context"] == context
+        assert (obs[1] > cart_velocity_before) == (context == 0)
+    assert seen == {0, 1}
+    switching = TwoContextCartPoleEnv(switch_every=2)
+    _, info = switching.reset(seed=0)
+    contexts = [switching.step(0)[4]["context"] for _ in range(6)]
+    start = info["context"]
+    assert contexts == [start, start, 1 - start, 1 - start, start, start]
+    with pytest.raises(ValueError, match="action must be 0 or 1"):
+        switching.step(2)
+    with pytest.raises(ValueError, match="switch_every"):
+        TwoContextCartPoleEnv(switch_every=0)

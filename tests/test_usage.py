@@ -157,3 +157,49 @@ def test_adapters_minigrid():
     walls = grid_walls(env, 0)
     assert walls.shape == (8, 8) and walls[0].all() and walls[:, 0].all() and not walls[y, x]
     np.testing.assert_array_equal(goal(env, 0, obs), obs["mission"][0])
+
+
+def test_normalized_mutual_information():
+    from sb3_primitives.usage import normalized_mutual_information
+
+    labels = np.array([0, 0, 1, 1, 0, 1, 1, 0])
+    assert normalized_mutual_information(labels, labels) == pytest.approx(1.0)
+    assert normalized_mutual_information(1 - labels, labels) == pytest.approx(1.0)  # the indices are arbitrary
+    # Independent: every (x, y) pair equally often
+    assert normalized_mutual_information(np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])) == pytest.approx(0.0)
+    # A constant primitive shares nothing with the label (0, not 0 / 0)
+    assert normalized_mutual_information(np.zeros(8, dtype=int), labels) == 0.0
+    # A primitive per pair of rooms: it determines the coarse label, the min-entropy normalisation gives 1
+    rooms = np.array([0, 1, 2, 3, 0, 1, 2, 3])
+    assert normalized_mutual_information(rooms // 2, rooms) == pytest.approx(1.0)
+    # By hand: x = y on 3 of 4 steps, p(x, y) = [[3/8, 1/8], [1/8, 3/8]]: I = ln 2 - H(1/4) nats, H(x) = ln 2
+    x, y = np.array([0, 0, 0, 0, 1, 1, 1, 1]), np.array([0, 0, 0, 1, 1, 1, 1, 0])
+    h = -(0.25 * np.log(0.25) + 0.75 * np.log(0.75))
+    assert normalized_mutual_information(x, y) == pytest.approx((np.log(2) - h) / np.log(2))
+    with pytest.raises(ValueError, match="non-negative integers"):
+        normalized_mutual_information(np.array([0.5, 1.0]), np.array([0, 1]))
+    with pytest.raises(ValueError, match="one length"):
+        normalized_mutual_information(np.array([0, 1]), np.array([0, 1, 1]))
+
+
+def test_specialization_statistics():
+    from sb3_primitives.usage import specialization_statistics
+
+    alphas = np.array([[0.9, 0.1], [0.8, 0.2], [0.3, 0.7], [0.1, 0.9], [0.6, 0.4], [0.2, 0.8]])
+    chosen = np.array([0, 0, 1, 1, 0, 1])
+    costs = np.array([[3.0, 1.0], [2.0, 2.5], [1.0, 1.0], [0.0, 2.0], [1.0, 1.5], [2.0, 0.0]])
+    labels = np.array([0, 0, 1, 1, 0, 1])
+    starts = np.array([True, False, False, True, False, False])  # two episodes of 3 steps
+    stats = specialization_statistics(alphas, chosen, costs, labels, starts)
+    assert stats["max_alpha"] == pytest.approx(np.mean([0.9, 0.8, 0.7, 0.9, 0.6, 0.8]))
+    assert stats["least_used"] == pytest.approx(0.5)
+    assert stats["info_cost_spread"] == pytest.approx(np.mean([2.0, 0.5, 0.0, 2.0, 0.5, 2.0]))
+    # Steps 1, 2 (episode 1) and 4, 5 (episode 2): the same primitive as the previous step at step 1 only
+    assert stats["coherence"] == pytest.approx(0.25)
+    assert stats["nmi"] == pytest.approx(1.0)
+    assert stats["usage"] == pytest.approx([0.5, 0.5])
+    # One episode: the step across the boundary counts (steps 1 and 3 repeat)
+    assert specialization_statistics(alphas, chosen, costs)["coherence"] == pytest.approx(2 / 5)
+    assert "nmi" not in specialization_statistics(alphas, chosen, costs)
+    with pytest.raises(ValueError, match="labels must have one entry per step"):
+        specialization_statistics(alphas, chosen, costs, labels[:3])
