@@ -14,8 +14,10 @@ flags and ``key=value`` overrides into rl-zoo3's; every other rl-zoo3 ``train`` 
     sb3-primitives eval --env Primitives-FourRooms2Goals-v0 --model logs/primitives_ppo/Primitives-FourRooms2Goals-v0_1 --json
 
 Errors a user can fix are one line on stderr and exit code 2: a bad command line, an unknown env id or algorithm, a
-missing or malformed yaml file, a missing yaml entry, an unknown hyperparameter or one of the wrong type, a bad
-``key=value`` override, a missing model file, a model zip that is not a zip or whose ``data`` / ``policy.pth`` is missing
+missing or malformed yaml file, a missing yaml entry, an unknown hyperparameter or one of the wrong type, an unknown
+``policy`` name or ``policy_kwargs`` key, a value the algorithm or its policy refuses (:func:`check_model_builds`: the
+model of an on-policy algorithm is built once and dropped, before rl-zoo3 makes a run folder), a bad ``key=value``
+override, a missing model file, a model zip that is not a zip or whose ``data`` / ``policy.pth`` is missing
 or corrupted, a model saved by another algorithm or for other spaces, a ``vecnormalize.pkl`` that cannot be loaded.
 An error raised while training (inside ``learn()``) is not one of them: it keeps its traceback.
 """
@@ -367,10 +369,12 @@ def prepare_hyperparams(
             settings[key] = params.pop(key)
     if "policy" in params and not isinstance(params["policy"], str):
         raise CLIError(f"{where('policy')}bad policy {params['policy']!r}: must be a policy name, e.g. MlpPolicy")
+    policy_class = _policy_class(algo, cls, params.get("policy", "MlpPolicy"), where("policy"))
     if isinstance(params.get("policy_kwargs"), str):
         params["policy_kwargs"] = _eval_string("policy_kwargs", params["policy_kwargs"], where("policy_kwargs"))
     if "policy_kwargs" in params and not isinstance(params["policy_kwargs"], dict):
         raise CLIError(f"{where('policy_kwargs')}bad policy_kwargs {params['policy_kwargs']!r}: must be a dict")
+    _check_policy_kwargs(policy_class, params.get("policy_kwargs") or {}, where("policy_kwargs"))
     for key, value in params.items():
         if key in SCHEDULE_KEYS:
             params[key] = _schedule(key, value, where(key))
@@ -383,6 +387,90 @@ def prepare_hyperparams(
                 )
     params.setdefault("policy", "MlpPolicy")
     return params, settings
+
+
+def _policy_class(algo: str, cls: type[BaseAlgorithm], policy: str, where: str = "") -> type:
+    """:return: the policy class ``policy`` names in ``cls`` (SB3's ``policy_aliases``); else a :class:`CLIError`."""
+    aliases = getattr(cls, "policy_aliases", {})
+    if policy not in aliases:
+        close = difflib.get_close_matches(policy, list(aliases), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise CLIError(f"{where}unknown policy {policy!r} for {algo}{hint}; choose from {', '.join(aliases) or 'none'}")
+    return aliases[policy]
+
+
+#: policy arguments the algorithm passes itself (not ``policy_kwargs`` entries)
+_POLICY_ARGS_OF_THE_ALGORITHM = ("self", "observation_space", "action_space", "lr_schedule", "master_lr_schedule")
+
+
+def policy_arguments(policy_class: type) -> set[str] | None:
+    """
+    :param policy_class: A policy class
+    :return: The names its ``__init__`` accepts as keywords, following ``**kwargs`` up the MRO (the arguments the
+        algorithm passes itself left out), or None when a ``**kwargs`` goes to no ``__init__`` this can read
+    """
+    names: set[str] = set()
+    for klass in policy_class.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        if klass is object:
+            return None
+        parameters = inspect.signature(vars(klass)["__init__"]).parameters.values()
+        names.update(p.name for p in parameters if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+        if not any(p.kind is p.VAR_KEYWORD for p in parameters):
+            return names - set(_POLICY_ARGS_OF_THE_ALGORITHM)
+    return None
+
+
+def _check_policy_kwargs(policy_class: type, policy_kwargs: dict[str, Any], where: str = "") -> None:
+    """An unknown ``policy_kwargs`` key is a :class:`CLIError` naming it and the closest key (or all of them)."""
+    accepted = policy_arguments(policy_class)
+    if accepted is None:
+        return
+    unknown = sorted((key for key in policy_kwargs if key not in accepted), key=str)
+    if unknown:
+        close = difflib.get_close_matches(str(unknown[0]), sorted(accepted), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else f"; it takes: {', '.join(sorted(accepted))}"
+        raise CLIError(f"{where}unknown policy_kwargs key {unknown[0]!r} for {policy_class.__name__}{hint}")
+
+
+def check_model_builds(
+    algo: str, algo_kwargs: dict[str, Any], env: Any, settings: dict[str, Any], sources: dict[str, str] | None = None
+) -> None:
+    """
+    Build the model of an on-policy algorithm on ``env`` (its policy included) and drop it, so that a value the
+    algorithm or its policy refuses (``policy_kwargs=dict(n_primitives=0)``) is one line before rl-zoo3 makes its
+    envs and the run folder. Off-policy algorithms (their replay buffer) and a ``vec_env_wrapper`` (spaces this
+    cannot tell) are left to rl-zoo3.
+
+    :param algo: Algorithm name
+    :param algo_kwargs: The algorithm's keyword arguments (:func:`prepare_hyperparams`)
+    :param env: A VecEnv of the task (with the entry's env_kwargs and env_wrapper)
+    :param settings: The env settings (:func:`prepare_hyperparams`): ``frame_stack`` is applied as rl-zoo3 does
+    :param sources: Where each key comes from (for the message)
+    """
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    cls = get_algo_class(algo)
+    if not issubclass(cls, OnPolicyAlgorithm) or settings.get("vec_env_wrapper"):
+        return
+    if settings.get("frame_stack"):
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        env = VecFrameStack(env, settings["frame_stack"])
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # said again when rl-zoo3 builds the model
+            cls(env=env, device="cpu", verbose=0, **algo_kwargs)
+    except (ValueError, TypeError, AssertionError, KeyError) as error:  # OptionError is a ValueError
+        message = _short(error, limit=240)
+        sources = sources or {}
+        named = [key for key in sorted(algo_kwargs.get("policy_kwargs") or {}, key=str) if re.search(rf"\b{key}\b", message)]
+        key = "policy_kwargs" if named else next((k for k in algo_kwargs if re.search(rf"\b{k}\b", message)), None)
+        where = f"{sources[key]}: " if key in sources else ""
+        what = "bad policy_kwargs: " if named else "" if isinstance(error, OptionError) else f"{algo} refuses these values: "
+        kind = "" if isinstance(error, OptionError) else f"{type(error).__name__}: "
+        raise CLIError(f"{where}{what}{kind}{message}") from None
 
 
 def check_env_id(env_id: str) -> None:
@@ -774,13 +862,16 @@ def _check_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> N
         hyperparams["n_envs"], sources["n_envs"] = args.n_envs, "--n-envs"
     if args.timesteps is not None:
         hyperparams["n_timesteps"], sources["n_timesteps"] = args.timesteps, "--timesteps"
-    _, settings = prepare_hyperparams(args.algo, hyperparams, sources)
+    algo_kwargs, settings = prepare_hyperparams(args.algo, hyperparams, sources)
     if settings["n_timesteps"] is None:
         raise CLIError(f"no n_timesteps for {args.env!r}: set it in the yaml or pass --timesteps")
-    env = make_env(args.env, 1, 0, settings)  # env_kwargs / env_wrapper refused: one line naming them
+    # two envs at most: the model does not depend on their number (env_kwargs / env_wrapper refused: one line)
+    env = make_env(args.env, min(settings["n_envs"], 2), 0, settings)
     try:
         if args.resume is not None:  # every check of the file, and its spaces against the env
             load_model(args.resume, args.algo, env=env, device="cpu", env_id=args.env)
+        else:
+            check_model_builds(args.algo, algo_kwargs, env, settings, sources)
     finally:
         env.close()
     try:

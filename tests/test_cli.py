@@ -564,6 +564,47 @@ def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path):
         main(argv)
 
 
+@pytest.mark.parametrize(
+    "extra, yaml_entry, message",
+    [
+        (["policy_kwargs=dict(n_primitive=4)"], None,
+         "in the override policy_kwargs='dict(n_primitive=4)': unknown policy_kwargs key 'n_primitive' for "
+         "InfoBottleneckEnsemblePolicy (did you mean 'n_primitives'?)"),
+        (["policy_kwargs=dict(n_primitives=0)"], None, "bad policy_kwargs: n_primitives must be an integer >= 1, got 0"),
+        (["policy_kwargs=dict(selection='best')"], None, "selection must be one of ('mixture', 'sample', 'argmax')"),
+        (["policy_kwargs={'n_primitives': 2, 7: 1}"], None, "unknown policy_kwargs key 7"),
+        ([], "  policy: 'MlpPolcy'\n",
+         "unknown policy 'MlpPolcy' for primitives_ppo (did you mean 'MlpPolicy'?); choose from MlpPolicy, CnnPolicy"),
+        ([], "  policy_kwargs: 'dict(n_primitives=2, net_arhc=[8])'\n",
+         "entry 'Primitives-FourRooms2Goals-v0': unknown policy_kwargs key 'net_arhc' for InfoBottleneckEnsemblePolicy "
+         "(did you mean 'net_arch'?)"),
+        ([], "  policy_kwargs: {n_primitives: 2, latent_dim: -3}\n",
+         "bad policy_kwargs: latent_dim must be an integer >= 1, got -3"),
+        (["n_steps=1", "n_envs=1"], None, "in the override n_steps=1: primitives_ppo refuses these values: AssertionError"),
+    ],
+)  # fmt: skip
+def test_error_bad_policy_or_policy_kwargs_leaves_no_folder(capsys, tmp_path, extra, yaml_entry, message):
+    """Mistakes inside policy_kwargs or the policy name: one line naming the key and what is allowed, exit code 2,
+    before any run folder is made."""
+    argv = ["train", "--algo", "primitives_ppo", "--env", FR, "--timesteps", "64", "--log-dir", str(tmp_path / "logs")]
+    if yaml_entry is not None:
+        config = tmp_path / "mine.yml"
+        config.write_text(f"{FR}:\n  n_timesteps: 64\n{yaml_entry}")
+        argv += ["--config", str(config)]
+    check_error(capsys, [*argv, *extra], message)
+    assert not (tmp_path / "logs").exists()
+
+
+def test_error_bad_policy_kwargs_in_a_process(tmp_path):
+    """The console script itself: exit code 2, one line on stderr (no traceback), no folder."""
+    result = run_cli("train", "--algo", "primitives_ppo", "--env", FR, "--log-dir", str(tmp_path / "logs"),
+                     "policy_kwargs=dict(n_primitive=4)")  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "unknown policy_kwargs key 'n_primitive'" in result.stderr and "did you mean 'n_primitives'?" in result.stderr
+    assert not (tmp_path / "logs").exists()
+
+
 def test_error_exit_code_in_a_process():
     result = run_cli("train", "--algo", "primitives_ppo", "--env", "NoSuchEnv-v0")
     assert result.returncode == 2
