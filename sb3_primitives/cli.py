@@ -36,6 +36,7 @@ import math
 import os
 import pickle
 import re
+import shutil
 import sys
 import types
 import typing
@@ -880,13 +881,55 @@ def _check_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> N
         raise CLIError(f"cannot create the log folder {str(args.log_dir)!r}: {_short(error)}") from None
 
 
+def _trained_nothing(folder: Path) -> bool:
+    """:return: whether a run folder holds no model (``*.zip``) and no logged iteration (``progress.csv`` rows)."""
+    if any(folder.rglob("*.zip")):
+        return False
+    progress = folder / "progress.csv"
+    try:
+        return not progress.is_file() or len(progress.read_text().splitlines()) <= 1
+    except OSError:
+        return False
+
+
+def _remove_failed_runs(algo_folder: Path, before: set[Path] | None) -> None:
+    """
+    Remove the run folders a failed ``train`` made in ``algo_folder`` (``<log-dir>/<algo>``) that hold nothing
+    trained (:func:`_trained_nothing`: only monitor files and rl-zoo3's configs), so that the next run takes their
+    number; ``algo_folder`` too if this run made it (``before`` None) and it is left empty. A run that saved a model
+    or logged iterations is kept.
+    """
+    if not algo_folder.is_dir():
+        return
+    for folder in sorted(set(algo_folder.iterdir()) - (before or set())):
+        if folder.is_dir() and _trained_nothing(folder):
+            shutil.rmtree(folder, ignore_errors=True)
+            print(f"sb3-primitives train: removed the run folder {folder} (the run failed before training)", file=sys.stderr)
+    if before is None and not any(algo_folder.iterdir()):
+        algo_folder.rmdir()
+
+
 def run_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> int:
-    """``sb3-primitives train``: check, then rl-zoo3's training (:func:`sb3_primitives.zoo.main`)."""
-    _check_train(args, passthrough)
+    """
+    ``sb3-primitives train``: check, then rl-zoo3's training (:func:`sb3_primitives.zoo.main`). When the training
+    fails, its run folder is removed if nothing was trained in it (:func:`_remove_failed_runs`) and the error is
+    raised again with its traceback.
+    """
+    log_dir = Path(args.log_dir or "logs")
+    made_log_dir = not log_dir.exists()
+    _check_train(args, passthrough)  # makes log_dir, last
     argv = zoo_train_argv(args, passthrough)
     if args.verbose >= 1:
         print("python -m sb3_primitives.zoo " + " ".join(argv))
-    _zoo().main([*argv, "--verbose", str(args.verbose)])  # not wrapped: an error while training keeps its traceback
+    algo_folder = log_dir / args.algo
+    before = set(algo_folder.iterdir()) if algo_folder.is_dir() else None
+    try:
+        _zoo().main([*argv, "--verbose", str(args.verbose)])  # an error while training keeps its traceback
+    except BaseException:
+        _remove_failed_runs(algo_folder, before)
+        if made_log_dir and log_dir.is_dir() and not any(log_dir.iterdir()):
+            log_dir.rmdir()
+        raise
     return 0
 
 

@@ -551,17 +551,33 @@ def test_error_bad_gym_package_and_log_dir(capsys, tmp_path):
     check_error(capsys, argv, f"cannot create the log folder {str(tmp_path / 'file' / 'run')!r}")
 
 
-def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path):
-    """An error inside learn() is not a config error: it is raised, not turned into a one-line exit code 2."""
+def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path, capsys):
+    """An error inside learn() is not a config error: it is raised, not turned into a one-line exit code 2. The run
+    folder of a run that trained nothing is removed (the next run takes its number); one with a model is kept."""
 
     def crash(self, *args, **kwargs):
         raise RuntimeError("boom inside learn")
 
     monkeypatch.setattr(FlatPPO, "learn", crash)
     argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "64", "--log-dir", str(tmp_path),
-            "--eval-freq", "-1", "n_steps=32", "batch_size=32"]  # fmt: skip
+            "--eval-freq", "-1", "--verbose", "0", "n_steps=32", "batch_size=32"]  # fmt: skip
     with pytest.raises(RuntimeError, match="boom inside learn"):
         main(argv)
+    assert not (tmp_path / "ppo").exists()  # neither CartPole-v1_1 (monitor files, configs) nor ppo/
+    assert "removed the run folder" in capsys.readouterr().err
+
+    def crash_after_a_checkpoint(self, *args, **kwargs):
+        self.save(os.path.join(self.logger.dir, "rl_model_32_steps.zip"))
+        raise RuntimeError("boom after a checkpoint")
+
+    monkeypatch.setattr(FlatPPO, "learn", crash_after_a_checkpoint)
+    with pytest.raises(RuntimeError, match="boom after a checkpoint"):
+        main(argv)
+    assert (run_folder(tmp_path, "ppo", "CartPole-v1", 1) / "rl_model_32_steps.zip").is_file()  # number 1 again, kept
+    monkeypatch.undo()
+    assert main(argv) == 0
+    assert run_folder(tmp_path, "ppo", "CartPole-v1", 2).is_dir()
+    assert not run_folder(tmp_path, "ppo", "CartPole-v1", 3).exists()
 
 
 @pytest.mark.parametrize(
