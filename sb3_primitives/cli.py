@@ -48,6 +48,7 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
 import yaml
 
+from sb3_primitives import progress
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
 from sb3_primitives.evaluation import evaluate_success
 from sb3_primitives.plots import register_cli as register_plot_cli
@@ -963,12 +964,16 @@ def run_eval(args: argparse.Namespace) -> int:
     modes = [deterministic] if args.one_mode else [deterministic, not deterministic]
     env, stats = _eval_env(args, model_path, args.seed)
     model, algo = load_model(model_path, args.algo, env=env, device=args.device, env_id=args.env)
+    show = progress.wants_progress(args.progress_bar, args.verbose)
+    if args.progress_bar and not progress.has_tqdm():
+        raise CLIError("--progress-bar needs tqdm: pip install 'sb3-primitives[extra]' (or tqdm)")
     results = {}
     for mode in modes:
         if mode != modes[0]:
             env.close()
             env, _ = _eval_env(args, model_path, args.seed)
-        results[mode] = evaluate_success(model, env, n_episodes=args.episodes, deterministic=mode)
+        name = "deterministic" if mode else "stochastic"
+        results[mode] = evaluate_success(model, env, args.episodes, mode, progress_bar=show, desc=name)
     env.close()
     normalized = f", normalized with {stats}" if stats is not None else ""
     print(f"{algo} on {args.env}, {args.n_envs} envs, model {model_path}{normalized}")
@@ -1067,6 +1072,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     evaluate.add_argument("--one-mode", action="store_true", help="evaluate only the reported mode (default: both)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    evaluate.add_argument(
+        "--progress-bar", action=argparse.BooleanOptionalAction, default=None,
+        help="a bar of the finished episodes on stderr (default: when stderr is a terminal and --verbose >= 1)",
+    )  # fmt: skip
+    evaluate.add_argument("--verbose", type=_at_least(0), default=1, help="0: no progress bar")
     evaluate.set_defaults(func=run_eval)
 
     register_plot_cli(subparsers)  # `plot` (sb3_primitives.plots)

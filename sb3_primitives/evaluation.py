@@ -20,6 +20,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives import progress
 from sb3_primitives.checks import check_bool, check_float, check_int
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
 
@@ -129,6 +130,8 @@ def evaluate_success(
     env: gym.Env | VecEnv,
     n_episodes: int = 500,
     deterministic: bool = False,
+    progress_bar: bool = False,
+    desc: str = "evaluation",
 ) -> SuccessResult:
     """
     Run ``n_episodes`` episodes and measure the success rate (the paper's metric), with a 95% Wilson interval,
@@ -141,6 +144,9 @@ def evaluate_success(
     :param deterministic: Act deterministically (``z = mu``, ``k = argmax alpha``, mode of ``pi_k``). Default False:
         the paper's success rate is the trained policy acting as in training (sampled noise, selection and action);
         a deterministic policy can loop forever where the sampled one succeeds (MiniGrid, slippery Four-rooms)
+    :param progress_bar: Show a tqdm bar of the finished episodes on stderr, with the success rate so far (needs
+        tqdm, ``pip install 'sb3-primitives[extra]'``; nothing is shown without it)
+    :param desc: The bar's text
     :return: The result
     """
     n_episodes = check_int("n_episodes", n_episodes, minimum=1)
@@ -150,6 +156,7 @@ def evaluate_success(
     n_primitives = model.policy.n_primitives if isinstance(model.policy, InfoBottleneckEnsemblePolicy) else 0
     usage_counts = np.zeros(n_primitives, dtype=np.int64)
     successes: list[bool] = []
+    episodes = progress.bar(check_bool("progress_bar", progress_bar), n_episodes, desc, unit="episode")
 
     def callback(locals_: dict[str, Any], _globals: dict[str, Any]) -> None:
         i = locals_["i"]
@@ -163,20 +170,23 @@ def evaluate_success(
                 return
             if info.get("is_success") is not None:
                 successes.append(bool(info["is_success"]))
+                episodes.set_postfix_str(f"success {np.mean(successes):.3f}", refresh=False)
+            episodes.update(1)
 
     # return_episode_rewards=True: lists (SB3 annotates the union of both return forms)
-    rewards, lengths = cast(
-        tuple[list[float], list[int]],
-        evaluate_policy(
-            predictor,
-            env,
-            n_eval_episodes=n_episodes,
-            deterministic=deterministic,
-            callback=callback,
-            return_episode_rewards=True,
-            warn=False,
-        ),
-    )
+    with episodes:
+        rewards, lengths = cast(
+            tuple[list[float], list[int]],
+            evaluate_policy(
+                predictor,
+                env,
+                n_eval_episodes=n_episodes,
+                deterministic=deterministic,
+                callback=callback,
+                return_episode_rewards=True,
+                warn=False,
+            ),
+        )
     n_done = len(rewards)
     if successes:
         n_success = int(np.sum(successes))

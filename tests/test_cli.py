@@ -202,9 +202,9 @@ def test_eval_with_vecnormalize_uses_the_saved_statistics(tmp_path, monkeypatch,
     seen = []
     original = cli.evaluate_success
 
-    def recording(model, env, n_episodes, deterministic):
+    def recording(model, env, n_episodes, deterministic, **kwargs):
         seen.append(env)
-        return original(model, env, n_episodes=n_episodes, deterministic=deterministic)
+        return original(model, env, n_episodes=n_episodes, deterministic=deterministic, **kwargs)
 
     monkeypatch.setattr(cli, "evaluate_success", recording)
     capsys.readouterr()
@@ -259,6 +259,24 @@ def test_flat_baseline_through_the_same_path(tmp_path, capsys):
     assert result["algo"] == "ppo" and result["usage"] is None and result["n_episodes"] == 3
     assert result["deterministic"] is True  # not a paper task: rl-zoo3's rule
     assert "primitive usage" not in out
+
+
+def test_eval_progress_bar(capsys, monkeypatch, saved_models):
+    """eval shows a bar of the finished episodes per mode on stderr: on a terminal by default, or when asked;
+    none with --verbose 0, --no-progress-bar, or when stderr is not a terminal; the results on stdout either way."""
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "flat.zip"), "--episodes", "3", "--n-envs", "1"]
+    assert main([*argv, "--progress-bar"]) == 0
+    captured = capsys.readouterr()
+    assert "stochastic: 100%" in captured.err and "deterministic: 100%" in captured.err and "3/3" in captured.err
+    assert "success rate" in captured.out and "100%" not in captured.out
+    assert main(argv) == 0  # capsys' stderr is not a terminal
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main([*argv, "--one-mode"]) == 0
+    assert "deterministic: 100%" in capsys.readouterr().err
+    for quiet in (["--verbose", "0"], ["--no-progress-bar"]):
+        assert main([*argv, *quiet]) == 0
+        assert capsys.readouterr().err == ""
 
 
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------

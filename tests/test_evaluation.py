@@ -100,3 +100,16 @@ def test_evaluate_success_bad_n_episodes():
     model = FlatPPO("MlpPolicy", "CartPole-v1", n_steps=8, batch_size=8, device="cpu")
     with pytest.raises(ValueError, match="n_episodes"):
         evaluate_success(model, model.get_env(), n_episodes=0)
+
+
+def test_evaluate_success_progress_bar_counts_the_counted_episodes(capsys):
+    """The bar (stderr) counts the episodes evaluate_policy counts: env 0 ends 20 short episodes while env 1 ends one
+    long one, but only 5 of each are counted; the success rate so far is shown beside it."""
+    env = DummyVecEnv([lambda: FixedLengthEnv(1, True), lambda: FixedLengthEnv(20, False)])
+    model = FlatPPO("MlpPolicy", env, n_steps=8, batch_size=8, device="cpu")
+    result = evaluate_success(model, env, n_episodes=10, progress_bar=True, desc="checking")
+    err = capsys.readouterr().err
+    assert result.n_episodes == 10
+    assert "checking: 100%" in err and "10/10" in err and "success 0.500" in err and "11/10" not in err
+    evaluate_success(model, env, n_episodes=2)
+    assert capsys.readouterr().err == ""  # no bar unless asked

@@ -250,6 +250,25 @@ def test_cli_reproduce(tmp_path, capsys):
     assert main(["reproduce", "--list"]) == 0 and "minigrid_copy_combine" in capsys.readouterr().out
 
 
+def test_cli_reproduce_progress_bars(tmp_path, capsys):
+    """--progress-bar: the runs, the running one's frames (whole budget) and its evaluations, on stderr; the lines of
+    the finished runs on stdout; no bar when stderr is not a terminal (capsys) or with --verbose 0."""
+    argv = ["reproduce", "bandits", "--methods", "primitives", "--seeds", "0", "--budget", "64", "--eval-freq", "32",
+            "--eval-episodes", "2", "--eval-envs", "2", "--env-kwargs", "max_steps=20", "--no-report"]  # fmt: skip
+    assert main([*argv, "--out", str(tmp_path / "a"), "--progress-bar"]) == 0
+    captured = capsys.readouterr()
+    assert "runs: 100%" in captured.err and "1/1" in captured.err
+    frames = [line for line in captured.err.replace("\r", "\n").splitlines() if "bandits primitives seed 0:" in line]
+    assert frames and "0/64" in frames[0] and "bandits: success 0." in frames[-1]  # the budget, then every frame done
+    assert frames[-1].split("|")[2].split()[0] == "{0}/{0}".format(frames[-1].split("/")[1].split()[0])
+    assert "evaluation Primitives-MovingBandits-v0" in captured.err
+    assert "finished" in captured.out and "100%" not in captured.out
+    assert main([*argv, "--out", str(tmp_path / "b")]) == 0
+    assert "100%" not in capsys.readouterr().err
+    assert main([*argv, "--out", str(tmp_path / "c"), "--verbose", "0"]) == 0
+    assert "100%" not in capsys.readouterr().err
+
+
 def test_mlsh_method(tmp_path):
     """MLSH is a method of the bandits experiment (the one task distribution here) and refused elsewhere."""
     protocol = Protocol(budget=800, eval_freq=400, n_eval_episodes=4, n_eval_envs=2)  # rollouts: 8 envs x 50 steps

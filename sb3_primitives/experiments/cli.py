@@ -57,6 +57,7 @@ def list_experiments() -> str:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """The ``reproduce`` sub-command (``func`` of its parser)."""
+    from sb3_primitives import progress as bars
     from sb3_primitives.cli import CLIError
     from sb3_primitives.experiments import report, runner
     from sb3_primitives.experiments.definitions import Protocol, get_experiment
@@ -107,11 +108,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
 
     def progress(outcome: dict[str, Any]) -> None:
         extra = f": {outcome['error']}" if outcome["status"] == "failed" else ""
-        print(f"  {outcome['status']:8s} {outcome['folder']}{extra}", flush=True)
+        bars.write(f"  {outcome['status']:8s} {outcome['folder']}{extra}")
 
+    if args.progress_bar and not bars.has_tqdm():
+        raise CLIError("--progress-bar needs tqdm: pip install 'sb3-primitives[extra]' (or tqdm)")
+    show = bars.wants_progress(args.progress_bar, args.verbose)
     try:
         outcomes = runner.run_all(
-            specs, args.out, n_jobs=args.n_jobs, backend=args.backend, address=args.address, progress=progress
+            specs, args.out, args.n_jobs, args.backend, args.address, progress=progress, progress_bar=show and bars.has_tqdm()
         )
     except OptionError as error:
         raise CLIError(str(error)) from None
@@ -159,4 +163,10 @@ def register_reproduce_cli(subparsers: Any) -> None:
     p.add_argument("--report", default=None, metavar="DIR", help="only write the report of a results folder")
     p.add_argument("--no-report", action="store_true", help="do not write the report after the runs")
     p.add_argument("--list", action="store_true", help="list the experiments and methods")
+    p.add_argument(
+        "--progress-bar", action=argparse.BooleanOptionalAction, default=None,
+        help="bars on stderr: the finished runs and, with --n-jobs 1, the running one's frames and evaluations "
+        "(default: when stderr is a terminal and --verbose >= 1)",
+    )  # fmt: skip
+    p.add_argument("--verbose", type=_at_least(0), default=1, help="0: no progress bars")
     p.set_defaults(func=run_reproduce)

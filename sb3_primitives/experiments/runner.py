@@ -49,10 +49,12 @@ import numpy as np
 import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError, check_choice, check_int, check_optional
+from sb3_primitives import progress as bars
+from sb3_primitives.checks import OptionError, check_bool, check_choice, check_int, check_optional
 from sb3_primitives.evaluation import evaluate_success
 from sb3_primitives.experiments.definitions import (
     METHODS,
@@ -207,14 +209,17 @@ def _train_env(spec: RunSpec, phase_index: int, chunk: int) -> tuple[VecEnv, int
     return env, seed
 
 
-def _evaluate(spec: RunSpec, model: BaseAlgorithm, phase_index: int, env_id: str, target: int = 0) -> dict[str, Any]:
+def _evaluate(
+    spec: RunSpec, model: BaseAlgorithm, phase_index: int, env_id: str, target: int = 0, progress_bar: bool = False
+) -> dict[str, Any]:
     """The protocol's evaluation on ``env_id``: the same env seeds for every evaluation of the phase."""
     seed = derived_seed(spec.seed, _EVAL, phase_index, target)
     protocol = spec.protocol
     env = make_vec_env(env_id, n_envs=protocol.n_eval_envs, seed=seed, env_kwargs=protocol.env_kwargs)
     try:
         model.set_random_seed(seed)
-        result = evaluate_success(model, env, n_episodes=protocol.n_eval_episodes, deterministic=protocol.deterministic)
+        n_episodes, desc = protocol.n_eval_episodes, f"evaluation {env_id}"
+        result = evaluate_success(model, env, n_episodes, protocol.deterministic, progress_bar=progress_bar, desc=desc)
     finally:
         env.close()
     keys = ("success_rate", "ci_low", "ci_high", "n_episodes", "mean_reward", "mean_length", "usage")
@@ -314,11 +319,32 @@ def _check_config(folder: Path, config: dict[str, Any]) -> None:
         )
 
 
+class _FramesBar(ProgressBarCallback):
+    """SB3's progress bar callback on one bar for a whole run (every chunk's ``learn`` adds to it)."""
+
+    def __init__(self, frames: Any) -> None:
+        super().__init__()
+        self.pbar = frames
+
+    def _on_training_start(self) -> None:
+        pass  # the run's bar, not one per learn()
+
+    def _on_step(self) -> bool:
+        after = self.pbar.n + self.training_env.num_envs
+        if after > self.pbar.total:  # a rollout longer than the budget's rest: learn() ends past it
+            self.pbar.total = after
+        return super()._on_step()
+
+    def _on_training_end(self) -> None:
+        self.pbar.refresh()
+
+
 def run_one(
     spec: RunSpec,
     out: str | os.PathLike,
     on_checkpoint: Callable[[dict[str, Any]], None] | None = None,
     verbose: int = 0,
+    progress_bar: bool = False,
 ) -> dict[str, Any]:
     """
     Run (or finish, or skip) one run; its files are described in the module docstring.
@@ -327,6 +353,8 @@ def run_one(
     :param out: The results folder (shared storage when the runs are spread over machines)
     :param on_checkpoint: Called with the state after every checkpoint (tests interrupt a run there)
     :param verbose: Print one line per evaluation
+    :param progress_bar: Show tqdm bars on stderr: the run's frames (all its phases; a phase stopped at its threshold
+        counts its whole budget) with the last success rate, and each evaluation's episodes
     :return: The run's ``result.json`` content
     """
     th.set_num_threads(1)
@@ -350,6 +378,11 @@ def run_one(
     timing = _read_json(timing_path) if timing_path.is_file() else dict(seconds=0.0, restarts=-1)
     timing["restarts"] += 1
     started = time.perf_counter()
+    experiment = spec.experiment
+    budgets = [max(round(spec.protocol.budget * phase.budget_scale), 1) for phase in experiment.phases]
+    done_before = sum(budgets[: state["phase"]]) + state["phase_frames"]
+    name = f"{experiment.name} {spec.method} seed {spec.seed}"
+    frames = bars.bar(progress_bar and bars.has_tqdm(), sum(budgets), name, unit="frame", initial=done_before)
 
     def save_state() -> None:
         _write_json(state_path, state)
@@ -358,7 +391,7 @@ def run_one(
 
     def record(model: BaseAlgorithm, phase_index: int) -> dict[str, Any]:
         phase = spec.experiment.phases[phase_index]
-        result = _evaluate(spec, model, phase_index, phase.env_id)
+        result = _evaluate(spec, model, phase_index, phase.env_id, progress_bar=progress_bar)
         row = dict(
             phase=phase.name,
             env_id=phase.env_id,
@@ -367,18 +400,37 @@ def run_one(
             **{k: result[k] for k in CURVE_FIELDS[4:]},
         )
         state["curve"].append(row)
+        rate = row["success_rate"]
+        frames.set_postfix_str(f"{phase.name}: success {'n/a' if rate is None else f'{rate:.3f}'}")
         if verbose:
-            print(
+            bars.write(
                 f"[{spec.experiment.name} {spec.method} seed {spec.seed}] {phase.name} {row['frames']:>9d} frames: "
                 f"success {row['success_rate']}"
             )
         return row
 
+    with frames:
+        _run_phases(spec, folder, state, budgets, record, save_state, frames, on_checkpoint, progress_bar)
+    return _finish(spec, folder, state)
+
+
+def _run_phases(
+    spec: RunSpec,
+    folder: Path,
+    state: dict[str, Any],
+    budgets: list[int],
+    record: Callable[[BaseAlgorithm, int], dict[str, Any]],
+    save_state: Callable[[], None],
+    frames: Any,
+    on_checkpoint: Callable[[dict[str, Any]], None] | None,
+    progress_bar: bool,
+) -> None:
+    """:func:`run_one`'s phases, from where ``state`` stands (``frames``: the run's bar)."""
     experiment = spec.experiment
     while state["phase"] < len(experiment.phases):
         index = state["phase"]
         phase = experiment.phases[index]
-        budget = max(round(spec.protocol.budget * phase.budget_scale), 1)
+        budget = budgets[index]
         if state["checkpoint"] is None:  # enter the phase
             env, _ = _train_env(spec, index, 0)
             model = _enter_phase(spec, index, folder, env)
@@ -401,7 +453,10 @@ def run_one(
                 folder / CHECKPOINTS / state["checkpoint"], env=env, device="cpu"
             )
             model.set_random_seed(seed)
-            model.learn(min(spec.protocol.eval_freq, budget - state["phase_frames"]), reset_num_timesteps=False)
+            callback = _FramesBar(frames) if progress_bar and bars.has_tqdm() else None
+            model.learn(
+                min(spec.protocol.eval_freq, budget - state["phase_frames"]), callback=callback, reset_num_timesteps=False
+            )
             env.close()
             state["phase_frames"] = int(model.num_timesteps) - state["phase_start_timesteps"]
             rows.append(record(model, index))
@@ -417,8 +472,11 @@ def run_one(
         final = folder / CHECKPOINTS / f"final_{phase.name}.zip"
         model = _algo_class(experiment, METHODS[spec.method]).load(folder / CHECKPOINTS / state["checkpoint"], device="cpu")
         zero_shot = {
-            env_id: _evaluate(spec, model, index, env_id, target) for target, env_id in enumerate(phase.evaluate_on, 1)
+            env_id: _evaluate(spec, model, index, env_id, target, progress_bar)
+            for target, env_id in enumerate(phase.evaluate_on, 1)
         }
+        frames.update(max(budget - state["phase_frames"], 0))  # a phase stopped at its threshold: the rest of its budget
+        frames.refresh()
         hits = [row["frames"] for row in rows if phase.threshold is not None and (row["success_rate"] or 0) >= phase.threshold]
         last = rows[-1]
         state["phases"].append(
@@ -446,6 +504,10 @@ def run_one(
         save_state()
         last_checkpoint.unlink(missing_ok=True)
 
+
+def _finish(spec: RunSpec, folder: Path, state: dict[str, Any]) -> dict[str, Any]:
+    """:func:`run_one`'s end: ``result.json`` from the finished phases."""
+    experiment = spec.experiment
     scores: dict[str, float | None] = {}
     for result in state["phases"]:
         scores[result["name"]] = result["final"]["success_rate"]
@@ -469,14 +531,14 @@ def run_one(
 # -------------------------------------------------------------------------------------------------------------- backends
 
 
-def _run_spec(spec: RunSpec, out: str) -> dict[str, Any]:
+def _run_spec(spec: RunSpec, out: str, progress_bar: bool = False) -> dict[str, Any]:
     """One run in a worker (process pool or Ray task): never raises; a failure is written to ``error.txt``."""
     import sb3_primitives  # noqa: F401  (registers the paper's envs in the worker)
 
     folder = spec.folder(out)
     before = run_status(spec, out)
     try:
-        run_one(spec, out)
+        run_one(spec, out, progress_bar=progress_bar)
         return dict(folder=str(folder), status="skipped" if before == "finished" else "finished", before=before)
     except Exception as error:  # one run's crash loses nothing else
         folder.mkdir(parents=True, exist_ok=True)
@@ -494,6 +556,7 @@ def run_all(
     backend: str = "local",
     address: str | None = None,
     progress: Callable[[dict[str, Any]], None] | None = None,
+    progress_bar: bool = False,
 ) -> list[dict[str, Any]]:
     """
     Run every spec (finished ones are skipped, interrupted ones continue).
@@ -504,7 +567,10 @@ def run_all(
     :param backend: ``"local"`` (a process pool) or ``"ray"`` (one task per run)
     :param address: Ray: the cluster's address (``ray.init(address=...)``; None: a running ``ray.init`` of this
         process, else a local instance)
-    :param progress: Called with each run's outcome as it ends
+    :param progress: Called with each run's outcome as it ends (print with :func:`sb3_primitives.progress.write`
+        when ``progress_bar`` is on, so that the line goes above the bars)
+    :param progress_bar: Show tqdm bars on stderr: the finished runs; with ``n_jobs=1`` also the running one's frames
+        and evaluations (:func:`run_one`); nothing without tqdm
     :return: One outcome per run (``folder``, ``status``: finished / skipped / failed, ``error``)
     """
     backend = check_choice("backend", backend, BACKENDS)
@@ -517,11 +583,33 @@ def run_all(
     out = str(out)
     Path(out).mkdir(parents=True, exist_ok=True)
     outcomes: list[dict[str, Any]] = []
+    runs = bars.bar(check_bool("progress_bar", progress_bar), len(specs), "runs", unit="run")
 
     def done(outcome: dict[str, Any]) -> None:
         outcomes.append(outcome)
         if progress is not None:
             progress(outcome)
+        runs.update(1)
+        failed = sum(o["status"] == "failed" for o in outcomes)
+        if failed:
+            runs.set_postfix_str(f"{failed} failed")
+
+    with runs:
+        _run_specs(specs, out, n_jobs, backend, address, done, progress_bar)
+    order = {str(spec.folder(out)): i for i, spec in enumerate(specs)}
+    return sorted(outcomes, key=lambda o: order[o["folder"]])
+
+
+def _run_specs(
+    specs: Sequence[RunSpec],
+    out: str,
+    n_jobs: int,
+    backend: str,
+    address: str | None,
+    done: Callable[[dict[str, Any]], None],
+    progress_bar: bool,
+) -> None:
+    """:func:`run_all`'s runs on its backend; ``done`` gets each outcome."""
 
     if backend == "ray":
         try:
@@ -537,7 +625,7 @@ def run_all(
             done(ray.get(ready[0]))
     elif n_jobs == 1:
         for spec in specs:
-            done(_run_spec(spec, out))
+            done(_run_spec(spec, out, progress_bar))
     else:
         with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
             futures = [pool.submit(_run_spec, spec, out) for spec in specs]
@@ -548,8 +636,6 @@ def run_all(
                 for future in futures:
                     future.cancel()
                 raise
-    order = {str(spec.folder(out)): i for i, spec in enumerate(specs)}
-    return sorted(outcomes, key=lambda o: order[o["folder"]])
 
 
 def _check_str(name: str, value: Any) -> str:
