@@ -14,6 +14,8 @@ A stage that runs out of budget before its threshold is reported as "not reached
     python examples/fourrooms_continual.py --timesteps 10000000 --seeds 0 1 2 --eval-episodes 500 --eval-freq 50000
 """
 
+import re
+
 import stable_baselines3 as sb3
 from _common import A2C_PAPER, Timer, make_env, mean_std, parse, parser, write_json
 
@@ -64,9 +66,14 @@ def main() -> None:
         columns = list(zip(*per_seed, strict=True))
         print(
             f"  {method:10s} "
-            + "  ".join(f"{s.env_id[-2:]}: {mean_std(c, digits=0)}" for s, c in zip(stages, columns, strict=True))
+            + "  ".join(f"{label(s.name)}: {mean_std(c, digits=0)}" for s, c in zip(stages, columns, strict=True))
         )
     write_json(args.json, report)
+
+
+def label(env_id: str) -> str:
+    """:return: a stage's short name: ``Primitives-FourRooms4Goals-v0`` -> ``FourRooms4Goals``."""
+    return re.sub(r"^Primitives-|-v\d+$", "", env_id)
 
 
 if __name__ == "__main__":

@@ -57,6 +57,10 @@ def test_minigrid_zero_shot(tmp_path):
 def test_fourrooms_continual(tmp_path):
     stdout, report = run_example("fourrooms_continual", tmp_path)
     assert "frames per stage" in stdout
+    summary = stdout.split("frames per stage", 1)[1]
+    for method in ("primitives", "flat"):  # each stage by its own name (not "v0" for every one)
+        line = next(line for line in summary.splitlines() if line.strip().startswith(method))
+        assert re.findall(r"(\S+): ", line) == [f"FourRooms{n}Goals" for n in (2, 4, 8)], line
     for run in report["runs"]:
         assert [s["env_id"] for s in run["result"]["stages"]] == [f"Primitives-FourRooms{n}Goals-v0" for n in (2, 4, 8)]
         assert [s["threshold"] for s in run["result"]["stages"]] == [1.0, 1.0, 0.6]
