@@ -95,6 +95,33 @@ def test_readme_quickstart_runs(tmp_path, monkeypatch):
     assert (tmp_path / "primitives_cartpole.zip").is_file()
 
 
+#: the documents whose ```python blocks are run as written (with learn(N) cut to one rollout)
+DOCS_WITH_SNIPPETS = ("README.md", "sb3_primitives/envs/README.md")
+
+
+def python_snippets(doc: str) -> list[tuple[int, str]]:
+    """:return: the ```python blocks of a document with their first line's number."""
+    text = (ROOT / doc).read_text()
+    return [(text[: m.start()].count("\n") + 2, m.group(1)) for m in re.finditer(r"```python\n(.*?)```", text, re.S)]
+
+
+SNIPPETS = [(doc, line, code) for doc in DOCS_WITH_SNIPPETS for line, code in python_snippets(doc)]
+
+
+@pytest.mark.filterwarnings("ignore")
+@pytest.mark.parametrize("doc, line, code", SNIPPETS, ids=[f"{doc}:{line}" for doc, line, _ in SNIPPETS])
+def test_doc_python_snippets_run(doc, line, code, tmp_path, monkeypatch):
+    """Every Python block of the README and the envs README runs as written: every name is defined, every call
+    exists; only the training budgets are cut (learn(N) -> learn(1): one rollout) and verbose=1 quietened."""
+    if "AntArena" in code or "AntCross" in code:
+        pytest.importorskip("gymnasium_robotics")
+    budgets = re.findall(r"\.learn\(([0-9_]+)\)", code)
+    short = re.sub(r"\.learn\([0-9_]+\)", ".learn(1)", code).replace("verbose=1", "verbose=0")
+    assert short.count(".learn(1)") == len(budgets)
+    monkeypatch.chdir(tmp_path)  # snippets may save models
+    exec(compile(short, f"{doc}:{line}", "exec"), {"__name__": "__snippet__"})
+
+
 def test_design_doc_is_cited_by_its_path():
     """The design document is docs/DESIGN.md; every reference in the code and docs says so."""
     assert (ROOT / "docs" / "DESIGN.md").is_file()
