@@ -122,6 +122,22 @@ def test_doc_python_snippets_run(doc, line, code, tmp_path, monkeypatch):
     exec(compile(short, f"{doc}:{line}", "exec"), {"__name__": "__snippet__"})
 
 
+def test_docs_name_registered_env_ids():
+    """Every Primitives-* id the documentation names (also as Primitives-X-v0/-v1/-v2) is a registered id."""
+    import gymnasium as gym
+
+    import sb3_primitives  # noqa: F401  (registers the ids)
+
+    docs = [path for pattern in ("*.md", "*.yml") for path in ROOT.rglob(pattern) if ".git" not in path.parts]
+    assert (ROOT / "sb3_primitives" / "hyperparams" / "README.md") in docs
+    for path in docs:
+        text = path.read_text(errors="replace")
+        for match in re.finditer(r"(Primitives-\w+)-v(\d+)((?:/-v\d+)+)?", text):
+            more = re.findall(r"/-(v\d+)", match.group(3) or "")
+            for env_id in [f"{match.group(1)}-v{match.group(2)}", *(f"{match.group(1)}-{v}" for v in more)]:
+                assert env_id in gym.registry, f"{path.relative_to(ROOT)}: {env_id} in {match.group(0)!r}"
+
+
 def test_design_doc_is_cited_by_its_path():
     """The design document is docs/DESIGN.md; every reference in the code and docs says so."""
     assert (ROOT / "docs" / "DESIGN.md").is_file()
