@@ -1023,11 +1023,17 @@ def build_parser() -> argparse.ArgumentParser:
         "of rl-zoo3's train is accepted as it is (e.g. --vec-env subproc, --log-interval 10, -optimize, --save-freq, "
         "--eval-freq, --eval-episodes, -tb); the flags below are short aliases. Runs go to "
         "<log-dir>/<algo>/<env>_<N> (N: the next free number).",
+        epilog="KEY=VALUE (any number, anywhere on the line): hyperparameter overrides of the yaml entry, as Python "
+        "literals (= -params KEY:VALUE), e.g. n_steps=64 beta_ind=0.009 learning_rate=lin_3e-4 "
+        '"policy_kwargs=dict(n_primitives=2)" (updates the yaml\'s policy_kwargs, keeping its other keys). They are '
+        "checked with the yaml entry before anything is built: a mistake is one line on stderr and exit code 2.",
     )
     _common(train)
     train.add_argument("--algo", required=True, help="algorithm: this package's (primitives_ppo, ...) or rl-zoo3's")
     train.add_argument("--config", default=None, help="yaml file (= -conf; default: the packaged hyperparams/<algo>.yml)")
-    train.add_argument("--timesteps", type=_at_least(1), default=None, help="override n_timesteps (= -n)")
+    train.add_argument(
+        "--timesteps", "-n", type=_at_least(1), default=None, help="override n_timesteps (= rl-zoo3's -n / --n-timesteps)"
+    )
     train.add_argument("--n-envs", type=_at_least(1), default=None, help="override n_envs (= -params n_envs:N)")
     train.add_argument("--log-dir", default=None, help="root of the run folders (= -f; default logs)")
     train.add_argument("--resume", default=None, metavar="PATH", help="continue training a saved model .zip (= -i)")
@@ -1045,6 +1051,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="evaluation callback acts deterministically",
     )  # fmt: skip
     train.set_defaults(func=run_train, overrides=[], seed=None)  # no --seed: rl-zoo3's random seed (printed, in args.yml)
+    # the overrides are taken out before argparse parses (they may stand anywhere): named in the usage by hand
+    train.usage = train.format_usage().removeprefix("usage: ").strip().removeprefix(train.prog).strip()
+    train.usage = f"%(prog)s {train.usage} [KEY=VALUE ...] [rl-zoo3 train options]"
 
     evaluate = subparsers.add_parser(
         "eval", help="success rate with a 95%% Wilson interval, episode stats, usage; stochastic and deterministic"

@@ -646,6 +646,21 @@ def test_error_exit_code_in_a_process():
     assert len(result.stderr.strip().splitlines()) == 1  # no traceback
 
 
+def test_train_help_names_n_and_key_value(capsys):
+    """train --help lists -n (rl-zoo3's short flag for the budget) and the KEY=VALUE overrides; -n is --timesteps."""
+    from sb3_primitives.cli import build_parser, zoo_train_argv
+
+    assert main(["train", "--help"]) == 0
+    help_text = capsys.readouterr().out
+    assert "--timesteps TIMESTEPS, -n TIMESTEPS" in help_text
+    assert "[KEY=VALUE ...]" in help_text.split("\n\n")[0] and "KEY=VALUE (any number, anywhere on the line)" in help_text
+    args, rest = build_parser().parse_known_args(["train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "64"])
+    assert args.timesteps == 64 and rest == []
+    argv = zoo_train_argv(args, rest)
+    assert argv[argv.index("--n-timesteps") + 1] == "64"
+    check_error(capsys, ["train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "0"], "argument --timesteps/-n")
+
+
 def test_plot_subcommand_registered():
     """``plot`` comes from sb3_primitives.plots.register_cli when that module exists."""
     from sb3_primitives.cli import build_parser
