@@ -115,6 +115,8 @@ def plot_usage_over_training(
     colors = primitive_colors(values.shape[1])
     labels = [f"primitive {i}" for i in range(values.shape[1])]
     fig, ax = plt.subplots(figsize=figsize)
+    if len(steps) == 1:  # e.g. a run shorter than the evaluation frequency: only the final evaluation
+        return _one_record(fig, ax, steps[0], values[0], key, phase, colors, labels, path, dpi)
     if key == "info_cost":
         for i in range(values.shape[1]):
             ax.plot(steps, values[:, i], color=colors[i], label=labels[i])
@@ -137,6 +139,35 @@ def plot_usage_over_training(
     ax.set_xlabel("frames")
     ax.set_title(f"primitive {key.replace('_', ' ')} over training ({phase})")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def _one_record(
+    fig: plt.Figure,
+    ax: Any,
+    step: float,
+    values: np.ndarray,
+    key: str,
+    phase: str,
+    colors: list,
+    labels: list[str],
+    path: str,
+    dpi: int,
+) -> str:
+    """:func:`plot_usage_over_training` with one record: a stacked bar (lines need two), the title saying so."""
+    if key == "info_cost":
+        ax.bar(labels, values, color=colors)
+        ax.set_ylabel("mean information cost $L_k$")
+    else:
+        bottom = 0.0
+        for value, color, label in zip(values, colors, labels, strict=True):
+            ax.bar([f"{step:.0f} frames"], [value], bottom=bottom, color=color, label=label, alpha=0.9)
+            bottom += float(value)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel("share of steps acted" if key == "usage" else r"mean $\alpha_k$")
+        ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    ax.set_title(f"primitive {key.replace('_', ' ')} ({phase}): one record, at {step:.0f} frames", fontsize="medium")
     fig.tight_layout()
     return _save(fig, path, dpi)
 

@@ -101,6 +101,23 @@ def test_usage_over_training(logs, tmp_path):
         plot_usage_over_training(logs["log_dir"], str(tmp_path / "c.png"), key="usages")
 
 
+@pytest.mark.parametrize("key", ["usage", "info_cost"])
+def test_usage_over_training_with_one_record_is_not_empty(tmp_path, monkeypatch, key):
+    """A run shorter than the evaluation frequency has one phase='eval' record: a stacked bar, the title saying so
+    (a stack plot of one point is empty axes)."""
+    record = dict(phase="eval", timesteps=8192, task=None, n_steps=100, n_primitives=3, usage=[0.2, 0.3, 0.5],
+                  alpha=[0.3, 0.3, 0.4], info_cost=[0.1, 0.2, 0.3])  # fmt: skip
+    figures = []
+    save = sb3_primitives.plots._save
+    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (figures.append(fig), save(fig, path, dpi))[1])
+    path = plot_usage_over_training([record], str(tmp_path / "one.png"), key=key, phase="eval")
+    assert png_shape(path) == (350, 600, 4)
+    (ax,) = figures[0].axes
+    assert "one record, at 8192 frames" in ax.get_title()
+    heights = [patch.get_height() for patch in ax.patches]
+    np.testing.assert_allclose(heights, record[key])
+
+
 def test_usage_per_task(logs, tmp_path):
     records = load_usage(logs["log_dir"])
     per_task = usage_per_task(records)
