@@ -202,9 +202,9 @@ def test_eval_with_vecnormalize_uses_the_saved_statistics(tmp_path, monkeypatch,
     seen = []
     original = cli.evaluate_success
 
-    def recording(model, env, n_episodes, deterministic):
+    def recording(model, env, n_episodes, deterministic, **kwargs):
         seen.append(env)
-        return original(model, env, n_episodes=n_episodes, deterministic=deterministic)
+        return original(model, env, n_episodes=n_episodes, deterministic=deterministic, **kwargs)
 
     monkeypatch.setattr(cli, "evaluate_success", recording)
     capsys.readouterr()
@@ -259,6 +259,24 @@ def test_flat_baseline_through_the_same_path(tmp_path, capsys):
     assert result["algo"] == "ppo" and result["usage"] is None and result["n_episodes"] == 3
     assert result["deterministic"] is True  # not a paper task: rl-zoo3's rule
     assert "primitive usage" not in out
+
+
+def test_eval_progress_bar(capsys, monkeypatch, saved_models):
+    """eval shows a bar of the finished episodes per mode on stderr: on a terminal by default, or when asked;
+    none with --verbose 0, --no-progress-bar, or when stderr is not a terminal; the results on stdout either way."""
+    argv = ["eval", "--env", "CartPole-v1", "--model", str(saved_models / "flat.zip"), "--episodes", "3", "--n-envs", "1"]
+    assert main([*argv, "--progress-bar"]) == 0
+    captured = capsys.readouterr()
+    assert "stochastic: 100%" in captured.err and "deterministic: 100%" in captured.err and "3/3" in captured.err
+    assert "success rate" in captured.out and "100%" not in captured.out
+    assert main(argv) == 0  # capsys' stderr is not a terminal
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main([*argv, "--one-mode"]) == 0
+    assert "deterministic: 100%" in capsys.readouterr().err
+    for quiet in (["--verbose", "0"], ["--no-progress-bar"]):
+        assert main([*argv, *quiet]) == 0
+        assert capsys.readouterr().err == ""
 
 
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
@@ -551,17 +569,74 @@ def test_error_bad_gym_package_and_log_dir(capsys, tmp_path):
     check_error(capsys, argv, f"cannot create the log folder {str(tmp_path / 'file' / 'run')!r}")
 
 
-def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path):
-    """An error inside learn() is not a config error: it is raised, not turned into a one-line exit code 2."""
+def test_crash_while_training_keeps_its_traceback(monkeypatch, tmp_path, capsys):
+    """An error inside learn() is not a config error: it is raised, not turned into a one-line exit code 2. The run
+    folder of a run that trained nothing is removed (the next run takes its number); one with a model is kept."""
 
     def crash(self, *args, **kwargs):
         raise RuntimeError("boom inside learn")
 
     monkeypatch.setattr(FlatPPO, "learn", crash)
     argv = ["train", "--algo", "ppo", "--env", "CartPole-v1", "--timesteps", "64", "--log-dir", str(tmp_path),
-            "--eval-freq", "-1", "n_steps=32", "batch_size=32"]  # fmt: skip
+            "--eval-freq", "-1", "--verbose", "0", "n_steps=32", "batch_size=32"]  # fmt: skip
     with pytest.raises(RuntimeError, match="boom inside learn"):
         main(argv)
+    assert not (tmp_path / "ppo").exists()  # neither CartPole-v1_1 (monitor files, configs) nor ppo/
+    assert "removed the run folder" in capsys.readouterr().err
+
+    def crash_after_a_checkpoint(self, *args, **kwargs):
+        self.save(os.path.join(self.logger.dir, "rl_model_32_steps.zip"))
+        raise RuntimeError("boom after a checkpoint")
+
+    monkeypatch.setattr(FlatPPO, "learn", crash_after_a_checkpoint)
+    with pytest.raises(RuntimeError, match="boom after a checkpoint"):
+        main(argv)
+    assert (run_folder(tmp_path, "ppo", "CartPole-v1", 1) / "rl_model_32_steps.zip").is_file()  # number 1 again, kept
+    monkeypatch.undo()
+    assert main(argv) == 0
+    assert run_folder(tmp_path, "ppo", "CartPole-v1", 2).is_dir()
+    assert not run_folder(tmp_path, "ppo", "CartPole-v1", 3).exists()
+
+
+@pytest.mark.parametrize(
+    "extra, yaml_entry, message",
+    [
+        (["policy_kwargs=dict(n_primitive=4)"], None,
+         "in the override policy_kwargs='dict(n_primitive=4)': unknown policy_kwargs key 'n_primitive' for "
+         "InfoBottleneckEnsemblePolicy (did you mean 'n_primitives'?)"),
+        (["policy_kwargs=dict(n_primitives=0)"], None, "bad policy_kwargs: n_primitives must be an integer >= 1, got 0"),
+        (["policy_kwargs=dict(selection='best')"], None, "selection must be one of ('mixture', 'sample', 'argmax')"),
+        (["policy_kwargs={'n_primitives': 2, 7: 1}"], None, "unknown policy_kwargs key 7"),
+        ([], "  policy: 'MlpPolcy'\n",
+         "unknown policy 'MlpPolcy' for primitives_ppo (did you mean 'MlpPolicy'?); choose from MlpPolicy, CnnPolicy"),
+        ([], "  policy_kwargs: 'dict(n_primitives=2, net_arhc=[8])'\n",
+         "entry 'Primitives-FourRooms2Goals-v0': unknown policy_kwargs key 'net_arhc' for InfoBottleneckEnsemblePolicy "
+         "(did you mean 'net_arch'?)"),
+        ([], "  policy_kwargs: {n_primitives: 2, latent_dim: -3}\n",
+         "bad policy_kwargs: latent_dim must be an integer >= 1, got -3"),
+        (["n_steps=1", "n_envs=1"], None, "in the override n_steps=1: primitives_ppo refuses these values: AssertionError"),
+    ],
+)  # fmt: skip
+def test_error_bad_policy_or_policy_kwargs_leaves_no_folder(capsys, tmp_path, extra, yaml_entry, message):
+    """Mistakes inside policy_kwargs or the policy name: one line naming the key and what is allowed, exit code 2,
+    before any run folder is made."""
+    argv = ["train", "--algo", "primitives_ppo", "--env", FR, "--timesteps", "64", "--log-dir", str(tmp_path / "logs")]
+    if yaml_entry is not None:
+        config = tmp_path / "mine.yml"
+        config.write_text(f"{FR}:\n  n_timesteps: 64\n{yaml_entry}")
+        argv += ["--config", str(config)]
+    check_error(capsys, [*argv, *extra], message)
+    assert not (tmp_path / "logs").exists()
+
+
+def test_error_bad_policy_kwargs_in_a_process(tmp_path):
+    """The console script itself: exit code 2, one line on stderr (no traceback), no folder."""
+    result = run_cli("train", "--algo", "primitives_ppo", "--env", FR, "--log-dir", str(tmp_path / "logs"),
+                     "policy_kwargs=dict(n_primitive=4)")  # fmt: skip
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "unknown policy_kwargs key 'n_primitive'" in result.stderr and "did you mean 'n_primitives'?" in result.stderr
+    assert not (tmp_path / "logs").exists()
 
 
 def test_error_exit_code_in_a_process():
@@ -569,6 +644,21 @@ def test_error_exit_code_in_a_process():
     assert result.returncode == 2
     assert result.stderr.startswith("sb3-primitives train: error: unknown env id 'NoSuchEnv-v0'")
     assert len(result.stderr.strip().splitlines()) == 1  # no traceback
+
+
+def test_train_help_names_n_and_key_value(capsys):
+    """train --help lists -n (rl-zoo3's short flag for the budget) and the KEY=VALUE overrides; -n is --timesteps."""
+    from sb3_primitives.cli import build_parser, zoo_train_argv
+
+    assert main(["train", "--help"]) == 0
+    help_text = capsys.readouterr().out
+    assert "--timesteps TIMESTEPS, -n TIMESTEPS" in help_text
+    assert "[KEY=VALUE ...]" in help_text.split("\n\n")[0] and "KEY=VALUE (any number, anywhere on the line)" in help_text
+    args, rest = build_parser().parse_known_args(["train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "64"])
+    assert args.timesteps == 64 and rest == []
+    argv = zoo_train_argv(args, rest)
+    assert argv[argv.index("--n-timesteps") + 1] == "64"
+    check_error(capsys, ["train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "0"], "argument --timesteps/-n")
 
 
 def test_plot_subcommand_registered():

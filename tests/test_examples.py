@@ -57,6 +57,10 @@ def test_minigrid_zero_shot(tmp_path):
 def test_fourrooms_continual(tmp_path):
     stdout, report = run_example("fourrooms_continual", tmp_path)
     assert "frames per stage" in stdout
+    summary = stdout.split("frames per stage", 1)[1]
+    for method in ("primitives", "flat"):  # each stage by its own name (not "v0" for every one)
+        line = next(line for line in summary.splitlines() if line.strip().startswith(method))
+        assert re.findall(r"(\S+): ", line) == [f"FourRooms{n}Goals" for n in (2, 4, 8)], line
     for run in report["runs"]:
         assert [s["env_id"] for s in run["result"]["stages"]] == [f"Primitives-FourRooms{n}Goals-v0" for n in (2, 4, 8)]
         assert [s["threshold"] for s in run["result"]["stages"]] == [1.0, 1.0, 0.6]
@@ -89,6 +93,49 @@ def test_readme_quickstart_runs(tmp_path, monkeypatch):
     code = block.replace("model.learn(50_000)", "model.learn(64)").replace("verbose=1", "verbose=0")
     exec(compile(code, "README", "exec"), {})
     assert (tmp_path / "primitives_cartpole.zip").is_file()
+
+
+#: the documents whose ```python blocks are run as written (with learn(N) cut to one rollout)
+DOCS_WITH_SNIPPETS = ("README.md", "sb3_primitives/envs/README.md")
+
+
+def python_snippets(doc: str) -> list[tuple[int, str]]:
+    """:return: the ```python blocks of a document with their first line's number."""
+    text = (ROOT / doc).read_text()
+    return [(text[: m.start()].count("\n") + 2, m.group(1)) for m in re.finditer(r"```python\n(.*?)```", text, re.S)]
+
+
+SNIPPETS = [(doc, line, code) for doc in DOCS_WITH_SNIPPETS for line, code in python_snippets(doc)]
+
+
+@pytest.mark.filterwarnings("ignore")
+@pytest.mark.parametrize("doc, line, code", SNIPPETS, ids=[f"{doc}:{line}" for doc, line, _ in SNIPPETS])
+def test_doc_python_snippets_run(doc, line, code, tmp_path, monkeypatch):
+    """Every Python block of the README and the envs README runs as written: every name is defined, every call
+    exists; only the training budgets are cut (learn(N) -> learn(1): one rollout) and verbose=1 quietened."""
+    if "AntArena" in code or "AntCross" in code:
+        pytest.importorskip("gymnasium_robotics")
+    budgets = re.findall(r"\.learn\(([0-9_]+)\)", code)
+    short = re.sub(r"\.learn\([0-9_]+\)", ".learn(1)", code).replace("verbose=1", "verbose=0")
+    assert short.count(".learn(1)") == len(budgets)
+    monkeypatch.chdir(tmp_path)  # snippets may save models
+    exec(compile(short, f"{doc}:{line}", "exec"), {"__name__": "__snippet__"})
+
+
+def test_docs_name_registered_env_ids():
+    """Every Primitives-* id the documentation names (also as Primitives-X-v0/-v1/-v2) is a registered id."""
+    import gymnasium as gym
+
+    import sb3_primitives  # noqa: F401  (registers the ids)
+
+    docs = [path for pattern in ("*.md", "*.yml") for path in ROOT.rglob(pattern) if ".git" not in path.parts]
+    assert (ROOT / "sb3_primitives" / "hyperparams" / "README.md") in docs
+    for path in docs:
+        text = path.read_text(errors="replace")
+        for match in re.finditer(r"(Primitives-\w+)-v(\d+)((?:/-v\d+)+)?", text):
+            more = re.findall(r"/-(v\d+)", match.group(3) or "")
+            for env_id in [f"{match.group(1)}-v{match.group(2)}", *(f"{match.group(1)}-{v}" for v in more)]:
+                assert env_id in gym.registry, f"{path.relative_to(ROOT)}: {env_id} in {match.group(0)!r}"
 
 
 def test_design_doc_is_cited_by_its_path():
