@@ -13,6 +13,7 @@ from sb3_primitives.policies import (
     MultiInputPolicy,
 )
 from sb3_primitives.ppo import PrimitivesPPO
+from sb3_primitives.presets import PRESETS, preset
 from sb3_primitives.recurrent import (
     RecurrentInfoBottleneckEnsemblePolicy,
     RecurrentPrimitivesA2C,
@@ -27,12 +28,13 @@ except ImportError:  # pragma: no cover - the envs package is optional at import
 PPO = PrimitivesPPO
 A2C = PrimitivesA2C
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"
 
 __all__ = [
     "A2C",
     "MLSHPPO",
     "PPO",
+    "PRESETS",
     "CnnPolicy",
     "InfoBottleneckEnsembleCnnPolicy",
     "InfoBottleneckEnsemblePolicy",
@@ -47,4 +49,5 @@ __all__ = [
     "RecurrentInfoBottleneckEnsemblePolicy",
     "RecurrentPrimitivesA2C",
     "RecurrentPrimitivesPPO",
+    "preset",
 ]

@@ -34,6 +34,10 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
     :param advantage_normalization: With ``normalize_advantage``, ``"shared"`` (default: one scale, the total's std: a
         rarely active primitive keeps a small advantage) or ``"per_primitive"`` (each primitive's advantage by its own
         std, so its surrogate has SB3's scale); losses.normalize_advantages
+    :param balance_coef: Weight of the balance term ``ln K - H(mean_B alpha)`` (not in the paper: 0 is eq. 5): it
+        keeps every primitive selected somewhere without flattening alpha in any state (docs/DESIGN.md §1)
+    :param coherence_coef: Weight of the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` (not in the paper: 0 is
+        eq. 5): the selection is pulled toward the previous step's, so a primitive keeps consecutive states
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
@@ -73,6 +77,8 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
         reward_share_scale: str = "advantage",
+        balance_coef: float = 0.0,
+        coherence_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         if use_sde:
@@ -85,6 +91,8 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
             reward_share_baseline,
             advantage_normalization,
             reward_share_scale,
+            balance_coef,
+            coherence_coef,
         )
         super().__init__(
             policy,

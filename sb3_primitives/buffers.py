@@ -31,9 +31,11 @@ class PrimitivesRolloutBufferSamples(NamedTuple):
     advantages_k: th.Tensor  # (B, K)
     returns_k: th.Tensor  # (B, K)
     env_rewards: th.Tensor  # (B,)
+    previous_alphas: th.Tensor  # (B, K): alpha of the episode's previous step in the rollout, zeros where none
 
 
-_SAMPLE_FIELDS = ("noise", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards")  # what the update reads
+# what the update reads
+_SAMPLE_FIELDS = ("noise", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards", "previous_alphas")
 _PRIMITIVE_FIELDS = (*_SAMPLE_FIELDS, "alphas")
 _PER_STEP_FIELDS = ("chosen", "env_rewards")
 
@@ -84,6 +86,7 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
         self.returns_k = np.zeros((*shape, k), dtype=np.float32)
         self.env_rewards = np.zeros(shape, dtype=np.float32)
         self.info_costs = np.zeros((*shape, k), dtype=np.float32)
+        self.previous_alphas = np.zeros((*shape, k), dtype=np.float32)
         super().reset()
 
     def add_primitive_fields(
@@ -140,6 +143,9 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
         self.values = self.values_k.sum(-1)
         self.advantages = self.advantages_k.sum(-1)
         self.returns = self.advantages + self.values
+        # alpha of the same episode's previous step (none at an episode's or the rollout's first step)
+        self.previous_alphas[1:] = self.alphas[:-1] * (1.0 - self.episode_starts[1:, :, None])
+        self.previous_alphas[0] = 0.0
 
     # Like SB3's DictRolloutBuffer, these return other samples than RolloutBuffer's (hence its ignore[override]).
     def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:  # type: ignore[override]

@@ -14,6 +14,7 @@ import numpy as np
 import torch as th
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
+from torch.nn import functional as F
 
 
 class BatchedLinear(nn.Module):
@@ -197,6 +198,8 @@ GATING_MODES = ("information", "learned")
 VALUE_INPUTS = ("features", "features_and_latent")
 ENCODER_MEANS = ("linear", "trunk")
 INFORMATION_COSTS = ("mean", "sum")
+ENCODER_LOG_STD_CLAMPS = ("hard", "soft")
+SELECTION_GRADIENTS = ("full", "encoder")
 PRIMITIVE_ROLES = ("primitive", "decoder", "value", "gate")
 
 
@@ -280,11 +283,18 @@ class PrimitiveEnsemble(nn.Module):
     :param share_primitive_trunk: One extractor for all primitives
     :param decoder_arch: Hidden layers of each decoder
     :param gating: ``"information"`` (alpha = softmax(L / tau), paper eq. 2) or ``"learned"`` (a gate network)
-    :param temperature: tau
+    :param temperature: tau, or ``"auto"``: a buffer ``log_temperature`` (0 at the start) that the algorithm sets
+        between rollouts so that the selection's mean entropy meets a target (``losses.selection_temperature``)
     :param ortho_init: SB3's orthogonal initialisation (gains sqrt(2), action 0.01, value 1)
     :param log_std_init: Initial Gaussian action log-std
     :param encoder_log_std_init: Initial bias of the encoder log-std
     :param encoder_log_std_max: Upper clamp of the encoder log-std (the lower one is ``ENCODER_LOG_STD_MIN``)
+    :param encoder_log_std_clamp: ``"hard"`` (``clamp``: no gradient above the ceiling) or ``"soft"``
+        (``max - softplus(max - raw)``: below the ceiling everywhere, with a gradient everywhere)
+    :param selection_gradient: ``"full"`` (the selection's gradient reaches everything ``L_k`` depends on: the mean,
+        i.e. the trunk's features, and the log-std layer) or ``"encoder"`` (the same ``alpha``, but its gradient reaches
+        only the encoder's log-std layer, with the trunk's features detached: the selection learns how much
+        information each primitive asks for, not what the features are)
     :param encoder_init_gain: Orthogonal gain of the encoder mean
     :param value_input: What each value trunk reads: ``"features"`` (the primitive's features, as SB3's critic) or
         ``"features_and_latent"`` (``[features, mu_k]``, the paper's MiniGrid value net, appendix C; ``mu_k`` rather
@@ -296,6 +306,8 @@ class PrimitiveEnsemble(nn.Module):
         dimensions divided by ``d``) or the summed KL (``"sum"``, eq. 1 as written). The selection (eq. 2) and the
         information terms (eq. 5) both use this ``L_k``
     """
+
+    log_temperature: th.Tensor  # temperature="auto" only: a buffer
 
     def __init__(
         self,
@@ -311,7 +323,7 @@ class PrimitiveEnsemble(nn.Module):
         share_primitive_trunk: bool = False,
         decoder_arch: list[int] | None = None,
         gating: str = "information",
-        temperature: float = 1.0,
+        temperature: float | str = 1.0,
         ortho_init: bool = True,
         log_std_init: float = 0.0,
         encoder_log_std_init: float = -3.0,
@@ -320,6 +332,8 @@ class PrimitiveEnsemble(nn.Module):
         encoder_mean: str = "trunk",
         information_cost: str = "mean",
         encoder_log_std_max: float = ENCODER_LOG_STD_MAX,
+        encoder_log_std_clamp: str = "hard",
+        selection_gradient: str = "full",
     ) -> None:
         super().__init__()
         if not ENCODER_LOG_STD_MIN < encoder_log_std_max <= ENCODER_LOG_STD_MAX:
@@ -327,11 +341,20 @@ class PrimitiveEnsemble(nn.Module):
                 f"encoder_log_std_max must be in ({ENCODER_LOG_STD_MIN}, {ENCODER_LOG_STD_MAX}], got {encoder_log_std_max}"
             )
         self.encoder_log_std_max = float(encoder_log_std_max)
+        if encoder_log_std_clamp not in ENCODER_LOG_STD_CLAMPS:
+            raise ValueError(f"encoder_log_std_clamp must be one of {ENCODER_LOG_STD_CLAMPS}, got {encoder_log_std_clamp!r}")
+        self.encoder_log_std_clamp = encoder_log_std_clamp
+        if selection_gradient not in SELECTION_GRADIENTS:
+            raise ValueError(f"selection_gradient must be one of {SELECTION_GRADIENTS}, got {selection_gradient!r}")
+        self.selection_gradient = selection_gradient
         k, d = n_primitives, latent_dim
         self.n_primitives, self.latent_dim = k, d
         self.share_features_extractor = share_features_extractor
         self.share_primitive_trunk = share_primitive_trunk
-        self.gating, self.temperature = gating, float(temperature)
+        self.gating = gating
+        # temperature="auto": tau is a buffer that the algorithm sets between rollouts (selection_temperature)
+        self.auto_temperature = temperature == "auto"
+        self.temperature = 1.0 if self.auto_temperature else float(temperature)
         self.value_input = value_input
         if encoder_mean not in ENCODER_MEANS:
             raise ValueError(f"encoder_mean must be one of {ENCODER_MEANS}, got {encoder_mean!r}")
@@ -345,6 +368,9 @@ class PrimitiveEnsemble(nn.Module):
             raise ValueError(f"information_cost must be one of {INFORMATION_COSTS}, got {information_cost!r}")
         self.information_cost = information_cost
         self._axes: dict[str, PrimitiveAxis | None] = {}
+        if self.auto_temperature:
+            self.register_buffer("log_temperature", th.zeros(()))
+            self._axes["log_temperature"] = None  # one tau for the ensemble: belongs to no primitive
         # One extractor instance per primitive (x2 when policy and value do not share it); one in total with a
         # shared trunk (then it belongs to no primitive).
         self.n_trunks = 1 if share_primitive_trunk else k
@@ -515,17 +541,21 @@ class PrimitiveEnsemble(nn.Module):
             mean, raw_log_std = encoded.split(d, dim=-1)
         else:
             mean, raw_log_std = latent_pi, encoded
-        log_std = raw_log_std.clamp(ENCODER_LOG_STD_MIN, self.encoder_log_std_max)
+        log_std = self._clamp_log_std(raw_log_std)
         std = th.exp(log_std)
         z = mean if noise is None else mean + std * noise.transpose(0, 1)  # reparameterised sample
-        info_costs = gaussian_kl(mean, log_std, std).T  # (B, K), paper eq. 1
-        if self.information_cost == "mean":
-            info_costs = info_costs / d
-        if self.gating == "information":
-            gate_logits = info_costs if self.temperature == 1.0 else info_costs / self.temperature  # paper eq. 2
+        info_costs = self._cost(gaussian_kl(mean, log_std, std).T)  # (B, K), paper eq. 1
+        if self.gating != "information":
+            gate_logits = self._learned_gate(obs)
+        elif self.selection_gradient == "encoder":  # same values; the selection moves only the log-std layer
+            encoded = self.encoder(latent_pi.detach())
+            selection_log_std = self._clamp_log_std(encoded[..., self.n_mean_outputs :])
+            gate_logits = self._cost(gaussian_kl(mean.detach(), selection_log_std).T)
         else:
-            gate_features = self.gate_extractor(obs)
-            gate_logits = self.gate_head(self.gate_net(gate_features if gate_features.dim() == 2 else gate_features[0]))[0]
+            gate_logits = info_costs  # paper eq. 2
+        if self.auto_temperature:
+            gate_logits = gate_logits * th.exp(-self.log_temperature)
+        elif self.temperature != 1.0:
             gate_logits = gate_logits / self.temperature
         action_params = self.action_net(self.decoder_net(z)).transpose(0, 1)  # (B, K, P)
         values = None
@@ -544,6 +574,21 @@ class PrimitiveEnsemble(nn.Module):
             values,
             new_states,
         )
+
+    def _clamp_log_std(self, raw_log_std: th.Tensor) -> th.Tensor:
+        """The encoder's log-std from its layer's output: hard or soft ceiling, hard floor."""
+        if self.encoder_log_std_clamp == "soft":  # a gradient everywhere: the beta terms cannot park it above the ceiling
+            raw_log_std = self.encoder_log_std_max - F.softplus(self.encoder_log_std_max - raw_log_std)
+        return raw_log_std.clamp(ENCODER_LOG_STD_MIN, self.encoder_log_std_max)
+
+    def _cost(self, kl: th.Tensor) -> th.Tensor:
+        """``L_k`` from the summed KL ``(B, K)``: per latent dimension (``"mean"``) or summed."""
+        return kl / self.latent_dim if self.information_cost == "mean" else kl
+
+    def _learned_gate(self, obs: th.Tensor | dict[str, th.Tensor]) -> th.Tensor:
+        """:return: the learned gate's logits ``(B, K)`` (``gating="learned"``)."""
+        gate_features = self.gate_extractor(obs)
+        return self.gate_head(self.gate_net(gate_features if gate_features.dim() == 2 else gate_features[0]))[0]
 
     def values(
         self,

@@ -15,11 +15,14 @@ and the minimised loss is::
          + ent_coef * (-H(pi))
          + beta_ind * mean_B sum_k L_k
          + beta_reg * mean_B L_reg
+         + balance_coef * (ln K - H(mean_B alpha))   the selection's balance over the batch (not in the paper)
+         + coherence_coef * KL(alpha(s_{t-1}) || alpha(s_t))   the selection's persistence (not in the paper)
 """
 
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from torch.nn import functional as F
@@ -93,6 +96,76 @@ def l_reg_lse_form(info_costs: th.Tensor) -> th.Tensor:
     log_alpha = th.log_softmax(info_costs, dim=-1)
     entropy = -(log_alpha.exp() * log_alpha).sum(-1)
     return th.logsumexp(info_costs, dim=-1) - entropy
+
+
+def selection_temperature(
+    info_costs: th.Tensor, target_entropy: float, low: float = 1e-4, high: float = 1e4, n_iter: int = 50
+) -> float:
+    """
+    The temperature tau at which ``alpha = softmax(L / tau)`` has the mean entropy ``target_entropy`` over a set of
+    states (bisection on ``log tau``: the mean entropy grows with tau). ``temperature="auto"`` sets it before every
+    rollout from the previous rollout's ``L_k`` (docs/DESIGN.md §1): the selection's sharpness is then fixed by the
+    target and not by the cost's scale, which the paper leaves open.
+
+    :param info_costs: ``L_k`` of the states ``(N, K)``
+    :param target_entropy: Target mean ``H(alpha)`` in nats, in ``(0, ln K)``
+    :param low: Smallest tau returned (where even it leaves the entropy above the target: costs all but equal)
+    :param high: Largest tau returned
+    :param n_iter: Bisection steps
+    :return: tau
+    """
+    costs = info_costs.detach().double()
+    centred = costs - costs.mean(-1, keepdim=True)
+
+    def entropy(log_tau: float) -> float:
+        log_alpha = th.log_softmax(centred * float(np.exp(-log_tau)), dim=-1)
+        return float(-(log_alpha.exp() * log_alpha).sum(-1).mean())
+
+    lo, hi = float(np.log(low)), float(np.log(high))
+    if entropy(lo) >= target_entropy:
+        return low
+    if entropy(hi) <= target_entropy:
+        return high
+    for _ in range(n_iter):
+        mid = 0.5 * (lo + hi)
+        if entropy(mid) > target_entropy:
+            hi = mid
+        else:
+            lo = mid
+    return float(np.exp(0.5 * (lo + hi)))
+
+
+def balance_loss(alpha: th.Tensor) -> th.Tensor:
+    """
+    ``ln K - H(mean_B alpha)``: 0 when the primitives are selected equally often over the batch, ``ln K`` when one
+    primitive takes every state. Unlike ``L_reg``'s ``-H(alpha)`` (per state, which flattens alpha in every state)
+    it does not oppose a sharp selection; with a sharp selection, ``H(mean alpha) - mean H(alpha)`` is the mutual
+    information of primitive and state (docs/DESIGN.md §1).
+
+    :param alpha: ``(B, K)`` selection weights
+    :return: scalar loss
+    """
+    mean_alpha = alpha.mean(0)
+    entropy = -(mean_alpha * th.log(mean_alpha.clamp_min(1e-12))).sum()
+    return float(np.log(alpha.shape[-1])) - entropy
+
+
+def coherence_loss(log_alpha: th.Tensor, previous_alpha: th.Tensor) -> th.Tensor:
+    """
+    ``mean KL(alpha(s_{t-1}) || alpha(s_t))`` over the steps that have a previous step in their episode (the rollout's
+    stored ``alpha(s_{t-1})``, a fixed target): the selection is pulled toward its predecessor's, so that a primitive
+    keeps the states that follow one another (docs/DESIGN.md §1; not in the paper).
+
+    :param log_alpha: ``log alpha(s_t)`` ``(B, K)``
+    :param previous_alpha: ``alpha(s_{t-1})`` ``(B, K)``, zeros for a step without a predecessor
+    :return: scalar loss (0 when no step has a predecessor)
+    """
+    has_previous = previous_alpha.sum(-1) > 0.5
+    if not bool(has_previous.any()):
+        return th.zeros((), device=log_alpha.device)
+    target = previous_alpha[has_previous]
+    kl = (target * (th.log(target.clamp_min(1e-12)) - log_alpha[has_previous])).sum(-1)
+    return kl.mean()
 
 
 REWARD_SHARE_BASELINES = ("mean", "none")
@@ -208,6 +281,8 @@ class LossCoefficients(NamedTuple):
     reward_share_scale: str = "advantage"
     normalize_advantage: bool = True
     advantage_normalization: str = "shared"
+    balance_coef: float = 0.0
+    coherence_coef: float = 0.0
 
 
 Surrogate = Callable[[th.Tensor, th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor | None]]
@@ -290,6 +365,16 @@ def primitive_losses(
         + coefs.beta_reg * info_reg
         + coefs.reward_share_coef * share_loss
     )
+    if coefs.balance_coef > 0:
+        balance = balance_loss(outputs.log_alpha.exp())
+        loss = loss + coefs.balance_coef * balance
+    else:
+        balance = th.zeros((), device=log_prob.device)
+    if coefs.coherence_coef > 0:
+        coherence = coherence_loss(outputs.log_alpha, rollout_data.previous_alphas)
+        loss = loss + coefs.coherence_coef * coherence
+    else:
+        coherence = th.zeros((), device=log_prob.device)
     return dict(
         loss=loss,
         policy_loss=policy_loss,
@@ -299,6 +384,8 @@ def primitive_losses(
         l_reg=info_reg,
         reward_share_loss=share_loss,
         reward_share_cov=share_cov,
+        balance_loss=balance,
+        coherence_loss=coherence,
         log_prob=log_prob,
         ratio=ratio if ratio is not None else th.ones_like(log_prob),
     )

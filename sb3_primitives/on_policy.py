@@ -31,6 +31,7 @@ from sb3_primitives.losses import (
     REWARD_SHARE_SCALES,
     LossCoefficients,
     primitive_losses,
+    selection_temperature,
 )
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
 from sb3_primitives.usage import record_usage, usage_statistics
@@ -44,7 +45,16 @@ SB3_SOURCE_HASHES = {
     "A2C.train": "298ebd063ccbd989",
     "BasePolicy.predict": "47903eef7db6a63f",
 }
-_LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
+_LOGGED_TERMS = (
+    "policy_loss",
+    "value_loss",
+    "entropy_loss",
+    "info_ind",
+    "l_reg",
+    "reward_share_cov",
+    "balance_loss",
+    "coherence_loss",
+)
 
 
 def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
@@ -120,6 +130,8 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         reward_share_baseline: str,
         advantage_normalization: str = "shared",
         reward_share_scale: str = "advantage",
+        balance_coef: float = 0.0,
+        coherence_coef: float = 0.0,
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
@@ -130,6 +142,8 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             "advantage_normalization", advantage_normalization, ADVANTAGE_NORMALIZATIONS
         )
         self.reward_share_scale = check_choice("reward_share_scale", reward_share_scale, REWARD_SHARE_SCALES)
+        self.balance_coef = check_float("balance_coef", balance_coef, minimum=0.0)
+        self.coherence_coef = check_float("coherence_coef", coherence_coef, minimum=0.0)
 
     @property
     def _n_train_epochs(self) -> int:
@@ -386,6 +400,8 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             normalize_advantage=self.normalize_advantage,
             advantage_normalization=getattr(self, "advantage_normalization", "shared"),  # absent in 0.1.0 saves
             reward_share_scale=getattr(self, "reward_share_scale", "none"),
+            balance_coef=getattr(self, "balance_coef", 0.0),  # absent before 0.6
+            coherence_coef=getattr(self, "coherence_coef", 0.0),
         )
 
     def train(self) -> None:
@@ -460,6 +476,10 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         self.logger.record("train/l_reg", np.mean(terms.get("l_reg", [np.nan])))
         # primitives: the reward-share loss is 0 in value (losses.reward_share_covariance): its covariance instead
         self.logger.record("train/reward_share_cov", np.mean(terms.get("reward_share_cov", [np.nan])))
+        if coefs.balance_coef > 0:
+            self.logger.record("train/balance_loss", np.mean(terms.get("balance_loss", [np.nan])))
+        if coefs.coherence_coef > 0:
+            self.logger.record("train/coherence_loss", np.mean(terms.get("coherence_loss", [np.nan])))
         if clip_range is not None:  # PPO (SB3's A2C logs no approx_kl)
             self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)
             self.logger.record("train/clip_fraction", np.mean(clip_fractions) if clip_fractions else np.nan)
@@ -474,3 +494,24 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         if clip_range_vf is not None:
             self.logger.record("train/clip_range_vf", clip_range_vf)
         self._log_primitives(self.rollout_buffer)
+        self._update_temperature(self.rollout_buffer)
+
+    def _update_temperature(self, rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer) -> None:
+        """``temperature="auto"``: tau for the next rollout, from this rollout's ``L_k`` (docs/DESIGN.md §1)."""
+        ensemble = self.policy.ensemble
+        if not ensemble.auto_temperature:
+            return
+        k = self.policy.n_primitives
+        if self.policy.gating == "information":
+            logits = th.as_tensor(rollout_buffer.info_costs.reshape(-1, k))
+        else:  # the learned gate's logits at tau = 1 (up to a constant per state)
+            log_alpha = th.as_tensor(rollout_buffer.alphas.reshape(-1, k)).clamp_min(1e-12).log()
+            logits = log_alpha * ensemble.log_temperature.exp()
+        fraction = self.policy.target_alpha_entropy
+        warmup = getattr(self.policy, "target_alpha_entropy_warmup", 0.0)
+        done = 1.0 - self._current_progress_remaining
+        if warmup > 0 and done < warmup:  # from uniform (1) down to the target
+            fraction = 1.0 - (1.0 - fraction) * done / warmup
+        tau = selection_temperature(logits, fraction * math.log(k))
+        ensemble.log_temperature.fill_(math.log(tau))
+        self.logger.record("train/temperature", tau)

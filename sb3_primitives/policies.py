@@ -32,11 +32,13 @@ from torch import nn
 from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_int_list
 from sb3_primitives.distributions import SELECTION_MODES, PrimitiveMixtureDistribution, n_action_params
 from sb3_primitives.ensemble import (
+    ENCODER_LOG_STD_CLAMPS,
     ENCODER_LOG_STD_MAX,
     ENCODER_LOG_STD_MIN,
     ENCODER_MEANS,
     GATING_MODES,
     INFORMATION_COSTS,
+    SELECTION_GRADIENTS,
     VALUE_INPUTS,
     PrimitiveAxis,
     PrimitiveEnsemble,
@@ -157,7 +159,9 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param latent_dim: Size of each primitive's encoder output z_k (the paper's MiniGrid value net reads 320 = 64 + 256
         inputs, appendix C, i.e. z of size 64). None: the policy trunk's width with ``encoder_mean="trunk"``, else 16
     :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"`` (docs/DESIGN.md §1)
-    :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``
+    :param temperature: Softmax temperature tau of the selection ``alpha = softmax(L / tau)``, or ``"auto"``: tau is
+        set before every rollout so that the mean entropy of alpha over the previous rollout's states is
+        ``target_alpha_entropy * ln K`` (docs/DESIGN.md §1)
     :param gating: ``"information"`` (the paper) or ``"learned"`` (an explicit gate network over the same primitives:
         the paper's "explicit high-level policy" baseline)
     :param share_primitive_trunk: Share one features extractor across all primitives
@@ -179,6 +183,12 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
     :param encoder_log_std_max: Upper clamp of the encoder's log-std, at most ``ENCODER_LOG_STD_MAX`` = 2. None
         (default): ``encoder_log_std_init``, so the encoder noise never grows above its initial scale (the information
         terms can then lower ``L_k`` only through the mean; docs/DESIGN.md §1)
+    :param target_alpha_entropy: With ``temperature="auto"``: the selection's target mean entropy, as a fraction of
+        ``ln K`` in (0, 1) (0.2: for K=2, mean max alpha about 0.97)
+    :param target_alpha_entropy_warmup: With ``temperature="auto"``: the share of the training (``learn``'s
+        progress) over which the target falls linearly from ``ln K`` (uniform alpha) to ``target_alpha_entropy``
+    :param encoder_log_std_clamp: ``"hard"`` (the log-std is clamped at ``encoder_log_std_max``: above it no
+        gradient reaches the encoder's log-std layer) or ``"soft"`` (``max - softplus(max - raw)``)
     """
 
     recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
@@ -205,7 +215,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         n_primitives: int = 4,
         latent_dim: int | None = None,
         selection: str = "mixture",
-        temperature: float = 1.0,
+        temperature: float | str = 1.0,
         gating: str = "information",
         share_primitive_trunk: bool = False,
         decoder_net_arch: list[int] | None = None,
@@ -215,6 +225,10 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         encoder_mean: str = "auto",
         information_cost: str = "mean",
         encoder_log_std_max: float | None = None,
+        target_alpha_entropy: float = 0.2,
+        target_alpha_entropy_warmup: float = 0.0,
+        encoder_log_std_clamp: str = "hard",
+        selection_gradient: str = "full",
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
@@ -224,7 +238,20 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         self.information_cost = check_choice("information_cost", information_cost, INFORMATION_COSTS)
         self.selection = check_choice("selection", selection, SELECTION_MODES)
         self.gating = check_choice("gating", gating, GATING_MODES)
-        self.temperature = check_float("temperature", temperature, minimum=0.0, min_inclusive=False)
+        if temperature == "auto":
+            self.temperature: float | str = "auto"
+        elif isinstance(temperature, str):
+            raise OptionError(f"temperature must be a positive number or 'auto', got {temperature!r}")
+        else:
+            self.temperature = check_float("temperature", temperature, minimum=0.0, min_inclusive=False)
+        self.selection_gradient = check_choice("selection_gradient", selection_gradient, SELECTION_GRADIENTS)
+        self.target_alpha_entropy_warmup = check_float(
+            "target_alpha_entropy_warmup", target_alpha_entropy_warmup, minimum=0.0, maximum=1.0
+        )
+        self.encoder_log_std_clamp = check_choice("encoder_log_std_clamp", encoder_log_std_clamp, ENCODER_LOG_STD_CLAMPS)
+        self.target_alpha_entropy = check_float(
+            "target_alpha_entropy", target_alpha_entropy, minimum=0.0, maximum=1.0, min_inclusive=False, max_inclusive=False
+        )
         if use_sde:
             raise OptionError("use_sde=True is not supported by InfoBottleneckEnsemblePolicy: use use_sde=False")
         if isinstance(action_space, (spaces.Dict, spaces.Tuple)):
@@ -295,6 +322,10 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 encoder_mean=self.encoder_mean,
                 information_cost=self.information_cost,
                 encoder_log_std_max=self.encoder_log_std_max,
+                target_alpha_entropy=self.target_alpha_entropy,
+                target_alpha_entropy_warmup=self.target_alpha_entropy_warmup,
+                encoder_log_std_clamp=self.encoder_log_std_clamp,
+                selection_gradient=self.selection_gradient,
             )
         )
         return data
@@ -340,6 +371,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             encoder_mean=self.encoder_mean,
             information_cost=self.information_cost,
             encoder_log_std_max=self.encoder_log_std_max,
+            encoder_log_std_clamp=self.encoder_log_std_clamp,
+            selection_gradient=self.selection_gradient,
         )
 
     def _make_ensemble(self) -> PrimitiveEnsemble:

@@ -205,3 +205,22 @@ def test_information_terms_lower_costs():
     model.learn(256)
     after = model.policy.primitive_weights(obs)[0].sum(-1).mean().item()
     assert after < 0.5 * before
+
+
+def test_previous_alphas():
+    """The buffer's previous_alphas: alpha of the same env's previous step, zeros at an episode's first step."""
+    model = PPO("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2, seed=0), n_steps=64, batch_size=64, n_epochs=1, seed=0,
+                coherence_coef=1.0, policy_kwargs=dict(n_primitives=2, temperature=0.01))  # fmt: skip
+    model.learn(128)
+    buffer = model.rollout_buffer  # flattened by get(): (n_envs * n_steps, K), env-major
+    alphas = buffer.alphas.reshape(2, 64, 2)
+    previous = buffer.previous_alphas.reshape(2, 64, 2)
+    starts = buffer.episode_starts.T.astype(bool)  # not flattened by get(): (n_steps, n_envs)
+    np.testing.assert_array_equal(previous[:, 0], 0.0)
+    for env in range(2):
+        for t in range(1, 64):
+            expected = 0.0 if starts[env, t] else alphas[env, t - 1]
+            np.testing.assert_allclose(previous[env, t], expected)
+    assert model.logger.name_to_value["train/coherence_loss"] > 0
+    with pytest.raises(ValueError, match="coherence_coef"):
+        PPO("MlpPolicy", "CartPole-v1", coherence_coef=-1.0)

@@ -456,6 +456,11 @@ def test_extractor_instances_are_independent():
         (dict(temperature=0.0), "temperature"),
         (dict(temperature=-1.0), "temperature"),
         (dict(temperature=float("nan")), "temperature"),
+        (dict(temperature="sharp"), "temperature"),
+        (dict(target_alpha_entropy=1.0), "target_alpha_entropy"),
+        (dict(encoder_log_std_clamp="tanh"), "encoder_log_std_clamp"),
+        (dict(selection_gradient="gate"), "selection_gradient"),
+        (dict(target_alpha_entropy_warmup=1.5), "target_alpha_entropy_warmup"),
         (dict(decoder_net_arch=[0]), "decoder_net_arch"),
         (dict(encoder_init_gain=0.0), "encoder_init_gain"),
         (dict(encoder_mean="mlp"), "encoder_mean"),
@@ -480,6 +485,8 @@ def test_bad_arguments_algorithm():
         A2C("MlpPolicy", "CartPole-v1", beta_reg=float("inf"))
     with pytest.raises(ValueError, match="reward_share_coef"):
         A2C("MlpPolicy", "CartPole-v1", reward_share_coef=-1)
+    with pytest.raises(ValueError, match="balance_coef"):
+        PPO("MlpPolicy", "CartPole-v1", balance_coef=-1.0)
     with pytest.raises(ValueError, match="reward_share_baseline"):
         PPO("MlpPolicy", "CartPole-v1", reward_share_baseline="median")
     with pytest.raises(TypeError, match="reward_split"):
@@ -530,3 +537,138 @@ def test_encoder_log_std_max():
     policy.zero_grad()
     policy.ensemble(obs).info_costs[:, 1].sum().backward()
     assert policy.ensemble.encoder.bias.grad[1].abs().min() > 0
+
+
+def test_selection_temperature():
+    """The bisection finds the tau at which the mean entropy of softmax(L / tau) is the target."""
+    from sb3_primitives.losses import selection_temperature
+
+    th.manual_seed(0)
+    costs = th.randn(500, 3) * 0.05 + 2.5
+    for fraction in (0.1, 0.5, 0.9):
+        target = fraction * np.log(3)
+        tau = selection_temperature(costs, target)
+        log_alpha = th.log_softmax(costs / tau, dim=-1)
+        assert float(-(log_alpha.exp() * log_alpha).sum(-1).mean()) == pytest.approx(target, rel=1e-4)
+    # A larger spread of the costs needs a proportionally larger tau for the same sharpness
+    tau = selection_temperature(costs, 0.3)
+    assert selection_temperature(10.0 * costs, 0.3) == pytest.approx(10.0 * tau, rel=1e-3)
+    # Equal costs: no tau sharpens them; the bound is returned
+    assert selection_temperature(th.full((10, 2), 2.5), 0.1, low=1e-3) == 1e-3
+
+
+def test_balance_loss():
+    from sb3_primitives.losses import balance_loss
+
+    one_primitive = th.tensor([[1.0, 0.0], [1.0, 0.0]])
+    assert balance_loss(one_primitive).item() == pytest.approx(np.log(2))
+    split = th.tensor([[1.0, 0.0], [0.0, 1.0]])  # sharp and balanced: no cost (the per-state entropy is not taxed)
+    assert balance_loss(split).item() == pytest.approx(0.0, abs=1e-6)
+    assert balance_loss(th.full((4, 3), 1 / 3)).item() == pytest.approx(0.0, abs=1e-6)
+    # Its gradient lowers the over-used primitive's logit
+    logits = th.tensor([[2.0, 0.0], [1.0, 0.0]], requires_grad=True)
+    balance_loss(th.softmax(logits, -1)).backward()
+    assert (logits.grad[:, 0] > 0).all() and (logits.grad[:, 1] < 0).all()
+
+
+def test_auto_temperature_trains_saves_and_loads(tmp_path):
+    """temperature="auto": tau is set between rollouts to meet the target entropy, logged, and saved with the model."""
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=2, seed=0, balance_coef=0.5,
+                policy_kwargs=dict(n_primitives=2, temperature="auto", target_alpha_entropy=0.3))  # fmt: skip
+    ensemble = model.policy.ensemble
+    assert ensemble.log_temperature.item() == 0.0
+    model.learn(256)
+    tau = ensemble.log_temperature.exp().item()
+    assert tau != 1.0 and model.logger.name_to_value["train/temperature"] == pytest.approx(tau)
+    assert "train/balance_loss" in model.logger.name_to_value
+    # The last rollout's costs at this tau have the target entropy
+    costs = th.as_tensor(model.rollout_buffer.info_costs.reshape(-1, 2))
+    log_alpha = th.log_softmax(costs / tau, dim=-1)
+    assert float(-(log_alpha.exp() * log_alpha).sum(-1).mean()) == pytest.approx(0.3 * np.log(2), rel=1e-3)
+    # The selection uses it
+    obs = model.policy.obs_to_tensor(model.observation_space.sample())[0]
+    outputs = ensemble(obs)
+    th.testing.assert_close(outputs.gate_logits, outputs.info_costs / tau, rtol=1e-5, atol=1e-6)
+    model.save(tmp_path / "auto")
+    loaded = PPO.load(tmp_path / "auto")
+    assert loaded.policy.temperature == "auto" and loaded.balance_coef == 0.5
+    assert loaded.policy.ensemble.log_temperature.exp().item() == pytest.approx(tau)
+    assert loaded.policy.target_alpha_entropy == 0.3
+    assert model.policy.primitive_axes()["ensemble.log_temperature"] is None
+
+
+def test_encoder_log_std_soft_clamp():
+    """soft: below the ceiling everywhere, and a gradient reaches the log-std layer above it (hard: none)."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(16)]))
+    for clamp, has_gradient in (("hard", False), ("soft", True)):
+        policy = make_policy(env, n_primitives=2, net_arch=[8], encoder_log_std_clamp=clamp)
+        with th.no_grad():
+            policy.ensemble.encoder.bias.fill_(1.0)  # raw log-std far above the ceiling -3
+        outputs = policy.ensemble(obs)
+        assert outputs.log_std.max() <= -3.0
+        policy.zero_grad()
+        outputs.info_costs.sum().backward()
+        assert (policy.ensemble.encoder.bias.grad.abs().min() > 0) == has_gradient
+
+
+def test_coherence_loss():
+    from sb3_primitives.losses import coherence_loss
+
+    previous = th.tensor([[1.0, 0.0], [0.0, 0.0], [0.5, 0.5]])  # the second step has no predecessor
+    same = th.tensor([[1.0 - 1e-6, 1e-6], [0.3, 0.7], [0.5, 0.5]]).log()
+    assert coherence_loss(same, previous).item() == pytest.approx(0.0, abs=1e-5)
+    other = th.tensor([[0.2, 0.8], [0.9, 0.1], [0.5, 0.5]]).log()
+    assert coherence_loss(other, previous).item() == pytest.approx(-np.log(0.2) / 2, rel=1e-5)  # mean over 2 steps
+    assert coherence_loss(other, th.zeros(3, 2)).item() == 0.0
+    logits = th.zeros(1, 2, requires_grad=True)
+    coherence_loss(th.log_softmax(logits, -1), th.tensor([[1.0, 0.0]])).backward()
+    assert logits.grad[0, 0] < 0 < logits.grad[0, 1]  # toward the previous step's primitive
+
+
+def test_selection_gradient_encoder():
+    """selection_gradient="encoder": the same alpha, but the selection's gradient reaches only the log-std layer."""
+    env = gym.make("CartPole-v1")
+    obs = th.as_tensor(np.stack([env.observation_space.sample() for _ in range(16)]))
+    full = make_policy(env, n_primitives=2, net_arch=[8])
+    encoder_only = make_policy(env, n_primitives=2, net_arch=[8], selection_gradient="encoder")
+    encoder_only.load_state_dict(full.state_dict())
+    with th.no_grad():  # a log-std below the ceiling, so that the clamp passes gradients
+        for p in (full, encoder_only):
+            p.ensemble.encoder.bias.fill_(-4.0)
+    out_full, out_encoder = full.ensemble(obs), encoder_only.ensemble(obs)
+    th.testing.assert_close(out_full.gate_logits, out_encoder.gate_logits)
+    th.testing.assert_close(out_full.info_costs, out_encoder.info_costs)
+
+    def moved(parameter: th.Tensor) -> bool:
+        return parameter.grad is not None and bool(parameter.grad.abs().sum() > 0)
+
+    for policy, outputs, trunk_moves in ((full, out_full, True), (encoder_only, out_encoder, False)):
+        policy.zero_grad()
+        outputs.log_alpha[:, 0].sum().backward()
+        assert moved(policy.ensemble.trunk[0].weight) == trunk_moves
+        assert moved(policy.ensemble.encoder.weight)
+    # The information terms still reach the trunk (the bottleneck compresses the features)
+    encoder_only.zero_grad()
+    encoder_only.ensemble(obs).info_costs.sum().backward()
+    assert moved(encoder_only.ensemble.trunk[0].weight)
+
+
+def test_presets():
+    from sb3_primitives.presets import PRESETS, preset
+
+    assert preset("default") == {}
+    paper = preset("paper", policy_kwargs=dict(n_primitives=2))
+    assert paper["policy_kwargs"] == dict(
+        encoder_mean="linear", information_cost="sum", encoder_log_std_max=2.0, n_primitives=2
+    )
+    assert paper["reward_split"] is True and paper["reward_share_coef"] == 1.0
+    competition = preset("competition", policy_kwargs=dict(target_alpha_entropy=0.1))
+    assert competition["policy_kwargs"]["target_alpha_entropy"] == 0.1  # the caller's keys win
+    assert PRESETS["competition"]["policy_kwargs"]["target_alpha_entropy"] == 0.2  # a copy: the preset is unchanged
+    for name in PRESETS:
+        model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, n_epochs=1, **preset(name, dict(n_primitives=2)))
+        model.learn(64)
+        assert model.policy.n_primitives == 2
+    with pytest.raises(ValueError, match="preset must be one of"):
+        preset("sharp")

@@ -32,6 +32,7 @@ class RecurrentPrimitivesRolloutBufferSamples(NamedTuple):
     advantages_k: th.Tensor  # (B, K)
     returns_k: th.Tensor  # (B, K)
     env_rewards: th.Tensor  # (B,)
+    previous_alphas: th.Tensor  # (B, K)
     sequence: SequenceInputs
 
 

@@ -61,6 +61,8 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         reward_share_baseline: str = "mean",
         advantage_normalization: str = "shared",
         reward_share_scale: str = "advantage",
+        balance_coef: float = 0.0,
+        coherence_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -96,6 +98,8 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
             reward_share_baseline=reward_share_baseline,
             advantage_normalization=advantage_normalization,
             reward_share_scale=reward_share_scale,
+            balance_coef=balance_coef,
+            coherence_coef=coherence_coef,
             _init_setup_model=_init_setup_model,
         )
 
