@@ -21,11 +21,14 @@ Tasks and labels (each label read from the unwrapped env before the step's actio
 - ``unlockpickup``: MiniGrid UnlockPickup with the paper's extractor: ``phase`` (0 key not carried and door locked,
   1 key carried and door locked, 2 door open).
 
-Variants: ``default`` (the package's defaults at K=2), ``k4`` (K=4), ``learned_gate`` (``gating="learned"``: the
-paper's explicit high-level baseline over the same primitives) and ``uniform`` (a control whose alpha is uniform:
-temperature 1e6, no reward share). More as JSON, as in ``benchmarks/learning.py``::
+Variants (``VARIANTS``; K=2 unless named): ``default`` (the package's defaults), ``k4`` (K=4), ``learned_gate``
+(``gating="learned"``: the paper's explicit high-level baseline over the same primitives), ``uniform`` (a control
+whose alpha is uniform: temperature 1e6, no reward share), ``paper`` and ``competition`` (``sb3_primitives.presets``;
+``competition_k4`` at K=4), and the steps between them: ``tau0.02`` (a fixed sharp temperature), ``auto``
+(``temperature="auto"`` alone), ``auto_balance`` (with the balance term). More as JSON, as in
+``benchmarks/learning.py`` (``"preset"`` names a preset, expanded under the variant's own keys)::
 
-    --variant 'tau_learned={"policy_kwargs": {"temperature": "auto"}}'
+    --variant 'sharper={"preset": "competition", "policy_kwargs": {"n_primitives": 2, "target_alpha_entropy": 0.1}}'
 
 Statistics over seeds: median and IQM with 95% percentile-bootstrap intervals (``benchmarks/learning.py``'s). JSON
 after every run (``--out``), ``--resume`` skips the runs it holds with the same configuration, ``--report`` prints
@@ -133,12 +136,20 @@ TASKS: dict[str, dict[str, Any]] = {
                          policy_kwargs=dict(features_extractor_class="MiniGridFeaturesExtractor"),
                          policy="MultiInputPolicy", labels=("phase",), eval_episodes=20, eval_envs=4),
 }  # fmt: skip
+# "preset": a name of sb3_primitives.presets.PRESETS, expanded under the variant's own keys
 VARIANTS: dict[str, dict[str, Any]] = {
     "default": dict(policy_kwargs=dict(n_primitives=2)),
     "k4": dict(policy_kwargs=dict(n_primitives=4)),
     "learned_gate": dict(policy_kwargs=dict(n_primitives=2, gating="learned")),
     "uniform": dict(policy_kwargs=dict(n_primitives=2, temperature=1e6), reward_share_coef=0.0),
+    "paper": dict(preset="paper", policy_kwargs=dict(n_primitives=2)),
+    "tau0.02": dict(policy_kwargs=dict(n_primitives=2, temperature=0.02)),
+    "auto": dict(policy_kwargs=dict(n_primitives=2, temperature="auto")),
+    "auto_balance": dict(policy_kwargs=dict(n_primitives=2, temperature="auto"), balance_coef=1.0),
+    "competition": dict(preset="competition", policy_kwargs=dict(n_primitives=2)),
+    "competition_k4": dict(preset="competition", policy_kwargs=dict(n_primitives=4)),
 }
+DEFAULT_VARIANTS = ("default", "k4", "learned_gate", "uniform", "paper", "competition", "competition_k4")
 EVAL: dict[str, Any] = dict(eval_seed=10_000, n_bootstrap=2000, bootstrap_seed=0)
 FULL_SEEDS = (0, 1, 2, 3, 4)
 QUICK: dict[str, Any] = dict(seeds=(0, 1), tasks=("twocontext", "fourrooms2", "bandits"))
@@ -229,8 +240,12 @@ def evaluate_specialization(model: Any, task: dict[str, Any], seed: int) -> dict
 def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int) -> dict[str, Any]:
     import sb3_primitives
     import sb3_primitives.envs
+    from sb3_primitives.presets import preset
 
-    task, variant = config["task"], config["variant"]
+    task, variant = config["task"], copy.deepcopy(config["variant"])
+    if "preset" in variant:
+        expanded = preset(variant.pop("preset"), variant.pop("policy_kwargs", None))
+        variant = {**expanded, **variant}
     _, kwargs = model_kwargs(task, variant)
     kwargs = _resolve(kwargs)
     th.set_num_threads(1)
@@ -281,7 +296,7 @@ def print_report(data: dict[str, Any], n_resamples: int = EVAL["n_bootstrap"]) -
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", help="task names or patterns (default: all; --quick: its tasks)")
-    parser.add_argument("--variants", nargs="+", help="variant names (default: default k4 learned_gate uniform)")
+    parser.add_argument("--variants", nargs="+", help=f"variant names (default: {' '.join(DEFAULT_VARIANTS)})")
     parser.add_argument("--variant", action="append", default=[], help="NAME=JSON: an extra variant")
     parser.add_argument("--seeds", nargs="+", type=int)
     parser.add_argument("--budget", type=int, help="frames per run (overrides every task's)")
@@ -298,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     for text in args.variant:
         name, spec = parse_variant(text)
         variants[name] = spec
-    variant_names = args.variants or (list(VARIANTS) + [parse_variant(t)[0] for t in args.variant])
+    variant_names = args.variants or (list(DEFAULT_VARIANTS) + [parse_variant(t)[0] for t in args.variant])
     unknown = sorted(set(variant_names) - set(variants))
     if unknown:
         parser.error(f"unknown variants {unknown}; known: {sorted(variants)}")
