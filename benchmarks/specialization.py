@@ -293,6 +293,34 @@ def print_report(data: dict[str, Any], n_resamples: int = EVAL["n_bootstrap"]) -
                 print(f"    {key:18s} {_stat([r.get(key) for r in group], n_resamples)}")
 
 
+def markdown_table(data: dict[str, Any]) -> str:
+    """One row per task and variant: medians over seeds of the score and of the selection's measures (README)."""
+    lines = [
+        "| task | variant | seeds | return (success) | max alpha | least used | coherence | NMI |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    runs = data["runs"]
+    for task_name in dict.fromkeys(r["task"] for r in runs):
+        task_runs = [r for r in runs if r["task"] == task_name]
+        for variant in dict.fromkeys(r["variant"] for r in task_runs):
+            group = [r for r in task_runs if r["variant"] == variant]
+
+            def median(key: str, group: list[dict[str, Any]] = group) -> float | None:
+                values = [r[key] for r in group if r.get(key) is not None]
+                return float(np.median(values)) if values else None
+
+            score = f"{median('return'):.3g}"
+            if median("success") is not None:
+                score += f" ({median('success'):.2f})"
+            nmi = ", ".join(f"{key[4:]} {median(key):.2f}" for key in sorted(k for k in group[0] if k.startswith("nmi_")))
+            coherence = median("coherence")
+            lines.append(
+                f"| {task_name} | {variant} | {len(group)} | {score} | {median('max_alpha'):.2f} | {median('least_used'):.2f} | "
+                f"{'-' if coherence is None else f'{coherence:.2f}'} | {nmi} |"
+            )
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", nargs="+", help="task names or patterns (default: all; --quick: its tasks)")
@@ -304,10 +332,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--out", help="results JSON (written after every run)")
     parser.add_argument("--resume", action="store_true", help="skip the runs the JSON already holds")
     parser.add_argument("--report", action="store_true", help="only print the tables of --out")
+    parser.add_argument("--markdown", action="store_true", help="with --report: one markdown table of medians")
     args = parser.parse_args(argv)
     data = load_results(args.out)
     if args.report:
-        print_report(data)
+        print(markdown_table(data)) if args.markdown else print_report(data)
         return
     variants = dict(VARIANTS)
     for text in args.variant:
