@@ -43,6 +43,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LinearSegmentedColormap, Normalize
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from sb3_primitives.checks import check_choice, check_int
@@ -278,6 +281,35 @@ def plot_information_over_training(
 
 
 # --- where each primitive acts --------------------------------------------------------------------------------
+#: the spatial map's floor: the lightest a visited cell gets (a tie of all primitives), as a fraction of full colour
+_MIN_STRENGTH = 0.4
+_WALL_GREY = 0.25
+
+
+def episodes_text(evaluation: UsageEvaluation) -> str:
+    """:return: which episodes an evaluation holds, for a figure's title (``"5 evaluation episodes, 802 steps"``)."""
+    n = len(evaluation.episode_returns)
+    return f"{n} evaluation episode{'s' if n != 1 else ''}, {len(evaluation.chosen)} steps"
+
+
+def grid_goals(evaluation: UsageEvaluation, shape: tuple[int, int]) -> np.ndarray | None:
+    """
+    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation`
+    :param shape: The grid's ``(rows, cols)``
+    :return: The distinct goal cells ``(G, 2)`` as ``(row, col)`` when the goals are grid cells (Four-rooms'
+        ``info["goal"]``), else None (no goals, or goals of another kind: MiniGrid's mission tokens)
+    """
+    goals = evaluation.goals
+    if goals is None or goals.ndim != 2 or goals.shape[1] != 2 or len(goals) == 0:
+        return None
+    if not np.allclose(goals, np.round(goals)):
+        return None
+    cells = np.unique(np.round(goals).astype(np.int64), axis=0)
+    if (cells < 0).any() or (cells[:, 0] >= shape[0]).any() or (cells[:, 1] >= shape[1]).any():
+        return None
+    return cells
+
+
 def plot_spatial_usage(
     evaluation: UsageEvaluation | str,
     path: str,
@@ -285,15 +317,18 @@ def plot_spatial_usage(
     dpi: int = 100,
 ) -> str:
     """
-    Map of the grid, each visited cell coloured by the primitive that acted most often there, faded by that
-    primitive's share of the cell's steps; walls dark grey, unvisited cells white (the "spatial decomposition").
+    Map of the grid, each visited cell coloured by the primitive that acted most often there, faded towards white by
+    that primitive's share of the cell's steps (full colour: it acted at every step there; palest: a tie of all K, a
+    share of 1/K), as the colour bar says; walls dark grey, unvisited cells white, goal cells (Four-rooms) marked
+    with a star (the "spatial decomposition"). The title says which episodes it counts.
 
     :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` with positions (MiniGrid, Four-rooms)
     :param path: PNG to write
-    :param figsize: Figure size (inches); default: 3.5 inches high, as wide as the grid needs plus the legend
+    :param figsize: Figure size (inches); default: 4 inches high, as wide as the grid needs plus the legend
     :param dpi: Dots per inch
     :return: ``path``
     """
+    evaluation = load_evaluation(evaluation)
     counts, walls = spatial_usage(evaluation)
     k = counts.shape[-1]
     colors = np.array(primitive_colors(k))
@@ -301,22 +336,59 @@ def plot_spatial_usage(
     majority = counts.argmax(-1)
     share = np.divide(counts.max(-1), visits, out=np.zeros_like(visits), where=visits > 0)
     # fade towards white by the majority's share: 1/K (a tie of all) -> pale, 1 -> full colour
-    strength = np.clip((share - 1.0 / k) / (1.0 - 1.0 / k), 0, 1) * 0.6 + 0.4 if k > 1 else np.ones_like(share)
+    if k > 1:
+        strength = np.clip((share - 1.0 / k) / (1.0 - 1.0 / k), 0, 1) * (1 - _MIN_STRENGTH) + _MIN_STRENGTH
+    else:
+        strength = np.ones_like(share)
     image = np.ones((*visits.shape, 3))
     visited = visits > 0
     image[visited] = 1.0 - strength[visited, None] * (1.0 - colors[majority[visited]])
-    image[walls] = 0.25
+    image[walls] = _WALL_GREY
     if figsize is None:
-        figsize = (round(1.6 + 3.0 * visits.shape[1] / visits.shape[0], 1), 3.5)
+        figsize = (round(1.8 + 3.0 * visits.shape[1] / visits.shape[0], 1), 4.0)
     fig, ax = plt.subplots(figsize=figsize)
     ax.imshow(image, interpolation="nearest")
     ax.set_xticks([])
     ax.set_yticks([])
-    ax.set_title("acting primitive per cell")
-    handles = [Patch(color=colors[i], label=f"primitive {i}") for i in range(k)]
+    ax.set_title(f"acting primitive per cell\n({episodes_text(evaluation)})", fontsize="medium")
+    handles: list[Any] = [Patch(color=colors[i], label=f"primitive {i}") for i in range(k)]
+    handles += [
+        Patch(facecolor=(_WALL_GREY,) * 3, label="wall"),
+        Patch(facecolor="white", edgecolor="lightgrey", label="not visited"),
+    ]
+    goals = grid_goals(evaluation, visits.shape)
+    if goals is not None:
+        ax.scatter(goals[:, 1], goals[:, 0], marker="*", s=90, c="gold", edgecolors="black", linewidths=0.8, zorder=3)
+        handles.append(
+            Line2D(
+                [], [], marker="*", linestyle="", markersize=10, markerfacecolor="gold", markeredgecolor="black", label="goal"
+            )
+        )
+    if k > 1:  # what pale means: the majority primitive's share of the cell's steps, in grey
+        low = 1.0 - _MIN_STRENGTH * (1.0 - 0.3)
+        cmap = LinearSegmentedColormap.from_list("share", [(low,) * 3, (0.3,) * 3])
+        bar = fig.colorbar(
+            ScalarMappable(Normalize(1.0 / k, 1.0), cmap), ax=ax, orientation="horizontal", fraction=0.05, pad=0.03, aspect=30
+        )
+        bar.set_ticks([1.0 / k, 1.0], labels=[f"1/{k} (a tie)", "1"])
+        bar.set_label("shade: the acting primitive's share of the cell's steps", fontsize="small")
+        bar.ax.tick_params(labelsize="small")
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
+
+
+def _pca(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:return: the first two principal components of ``x`` ``(N, 2)`` and the share of the variance of each ``(2,)``."""
+    centred = x - x.mean(0)
+    u, s, _ = np.linalg.svd(centred, full_matrices=False)
+    coords = u[:, :2] * s[:2]
+    total = float((s**2).sum())
+    ratios = (s[:2] ** 2) / total if total > 0 else np.zeros(min(2, len(s)))
+    if coords.shape[1] < 2:
+        coords = np.concatenate([coords, np.zeros((coords.shape[0], 2 - coords.shape[1]))], axis=1)
+        ratios = np.concatenate([ratios, np.zeros(2 - len(ratios))])
+    return coords, ratios
 
 
 def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
@@ -339,12 +411,36 @@ def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
             raise ImportError("method='tsne' needs scikit-learn (pip install scikit-learn); method='pca' does not") from error
         perplexity = float(min(30.0, max(1.0, (x.shape[0] - 1) / 3)))
         return TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(x)
-    centred = x - x.mean(0)
-    u, s, _ = np.linalg.svd(centred, full_matrices=False)
-    coords = u[:, :2] * s[:2]
-    if coords.shape[1] < 2:
-        coords = np.concatenate([coords, np.zeros((coords.shape[0], 2 - coords.shape[1]))], axis=1)
-    return coords
+    return _pca(x)[0]
+
+
+#: the goals panel of :func:`plot_embedding` is bars of usage per goal when there are at most this many distinct goals
+MAX_GOAL_BARS = 12
+
+
+def _goal_label(goal: np.ndarray, index: int) -> str:
+    """A goal's tick label: its value when short and integer (a Four-rooms cell ``(11, 7)``), else ``goal <index>``."""
+    if goal.size <= 3 and np.allclose(goal, np.round(goal)):
+        return "(" + ", ".join(str(int(v)) for v in np.round(goal)) + ")"
+    return f"goal {index}"
+
+
+def _goals_bars(ax: Any, goals: np.ndarray, chosen: np.ndarray, colors: np.ndarray) -> None:
+    """The goals panel with few distinct goals: per goal, the share of its steps each primitive acted (stacked)."""
+    distinct, inverse = np.unique(goals.reshape(len(goals), -1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    k = len(colors)
+    shares = np.stack([np.bincount(chosen[inverse == g], minlength=k) / (inverse == g).sum() for g in range(len(distinct))])
+    x = np.arange(len(distinct))
+    bottom = np.zeros(len(distinct))
+    for i in range(k):
+        ax.bar(x, shares[:, i], bottom=bottom, color=colors[i], width=0.7)
+        bottom += shares[:, i]
+    ax.set_xticks(x, [_goal_label(g, j) for j, g in enumerate(distinct)], fontsize="small", rotation=45 if len(x) > 4 else 0)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("goal (row, col)" if distinct.shape[1] == 2 else "goal")
+    ax.set_ylabel("share of the goal's steps")
+    ax.set_title(f"acting primitive per goal ({len(distinct)} goals)", fontsize="medium")
 
 
 def plot_embedding(
@@ -361,16 +457,19 @@ def plot_embedding(
     2-D embeddings of the states, goals and actions of evaluation steps, coloured by the acting primitive (fig. 6).
 
     Actions: the actions themselves for continuous action spaces; for discrete ones the acting primitive's action
-    probabilities (a discrete action alone embeds to a handful of points). Kinds the record lacks (no goals) are
-    skipped.
+    probabilities (a discrete action alone embeds to a handful of points). Goals: with at most
+    :data:`MAX_GOAL_BARS` distinct goals (Four-rooms' 2 to 8 cells) an embedding would be that many dots, so the
+    panel shows instead, per goal, the share of its steps each primitive acted; with more (MiniGrid's missions) an
+    embedding like the others. Kinds the record lacks (no goals) are skipped. The axes say the share of the
+    variance each principal component holds (PCA); the title says which episodes the figure uses.
 
     :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` or its ``.npz``
     :param path: PNG to write
     :param kinds: Any of ``"states"``, ``"goals"``, ``"actions"``, one panel each
     :param method: ``"pca"`` or ``"tsne"`` (scikit-learn)
-    :param max_points: Subsample to at most this many steps (uniformly at random)
+    :param max_points: Subsample to at most this many steps (uniformly at random; the goal bars count every step)
     :param seed: Random seed of the subsampling and of t-SNE
-    :param figsize: Figure size (inches); default ``(3.2 * panels + 1.4, 3.2)``
+    :param figsize: Figure size (inches); default ``(3.2 * panels + 1.4, 3.4)``
     :param dpi: Dots per inch
     :return: ``path``
     """
@@ -395,16 +494,29 @@ def plot_embedding(
     index = rng.permutation(n)[:max_points]  # random order: no primitive is systematically drawn on top
     colors = np.array(primitive_colors(evaluation.n_primitives))
     if figsize is None:
-        figsize = (3.2 * len(panels) + 1.4, 3.2)
+        figsize = (3.2 * len(panels) + 1.4, 3.4)
     fig, axes = plt.subplots(1, len(panels), figsize=figsize, squeeze=False)
     for ax, kind in zip(axes[0], panels, strict=True):
-        coords = embed_2d(np.asarray(data[kind])[index].reshape(len(index), -1), method, seed)
+        values = np.asarray(data[kind])
+        if kind == "goals" and len(np.unique(values.reshape(n, -1), axis=0)) <= MAX_GOAL_BARS:
+            _goals_bars(ax, values, evaluation.chosen, colors)
+            continue
+        points = values[index].reshape(len(index), -1).astype(np.float64)
+        if method == "pca":
+            coords, ratios = _pca(points)
+            ax.set_xlabel(f"PC 1 ({ratios[0]:.0%} of the variance)", fontsize="small")
+            ax.set_ylabel(f"PC 2 ({ratios[1]:.0%})", fontsize="small")
+        else:
+            coords = embed_2d(points, method, seed)
+            ax.set_xlabel("t-SNE 1", fontsize="small")
+            ax.set_ylabel("t-SNE 2", fontsize="small")
         ax.scatter(coords[:, 0], coords[:, 1], c=colors[evaluation.chosen[index]], s=8, alpha=0.6, linewidths=0)
-        ax.set_title(f"{kind} ({method.upper()})" if method == "pca" else f"{kind} (t-SNE)")
+        ax.set_title(f"{kind} ({'PCA' if method == 'pca' else 't-SNE'})", fontsize="medium")
         ax.set_xticks([])
         ax.set_yticks([])
     handles = [Patch(color=colors[i], label=f"primitive {i}") for i in range(evaluation.n_primitives)]
     axes[0][-1].legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    fig.suptitle(f"coloured by the acting primitive: {episodes_text(evaluation)}", fontsize="medium")
     fig.tight_layout()
     return _save(fig, path, dpi)
 

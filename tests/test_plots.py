@@ -1,6 +1,7 @@
 """Every plot writes a non-empty PNG of the expected size from the logs of a real short run; the numbers behind them."""
 
 import argparse
+import dataclasses
 import os
 
 import imageio.v3 as iio
@@ -36,6 +37,15 @@ K = 3
 RUN_KWARGS = dict(n_steps=32, batch_size=64, n_epochs=1, learning_rate=3e-3)
 POLICY_KWARGS = dict(n_primitives=K, latent_dim=4, net_arch=[16])
 ENV_KWARGS = dict(max_steps=20)  # short episodes: many monitor rows in a few hundred steps
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The matplotlib figures the plots save (to look at their titles, legends and artists), in order."""
+    saved = []
+    save = sb3_primitives.plots._save
+    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1])
+    return saved
 
 
 def png_shape(path):
@@ -158,7 +168,7 @@ def test_embedding(logs, tmp_path):
     path = plot_embedding(logs["evaluation"], str(tmp_path / "emb.png"), figsize=(9, 3), dpi=60)
     assert png_shape(path) == (180, 540, 4)
     path = plot_embedding(logs["evaluation"], str(tmp_path / "emb1.png"), kinds=["actions"], dpi=50)
-    assert png_shape(path) == (160, 230, 4)  # default figsize (3.2 * 1 + 1.4, 3.2)
+    assert png_shape(path) == (170, 230, 4)  # default figsize (3.2 * 1 + 1.4, 3.4)
     with pytest.raises(ValueError, match="kinds must be"):
         plot_embedding(logs["evaluation"], str(tmp_path / "x.png"), kinds=["rewards"])
 
@@ -277,3 +287,53 @@ def test_information_over_training_from_records_and_progress(logs, tmp_path):
     progress.write_text("time/total_timesteps,train/loss\n64,1.0\n")
     with pytest.raises(ValueError, match="no primitives/info_cost_<k>"):
         information_over_training(str(progress))
+
+
+def _legend_texts(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_spatial_usage_explains_its_shading_and_marks_the_goals(logs, tmp_path, figures):
+    """The shade has a colour bar (1/K: a tie .. 1), walls / unvisited cells / goals are in the legend, the goal cells
+    (Four-rooms' info["goal"]) are starred, and the title says which episodes are counted."""
+    evaluation = logs["evaluation"]
+    plot_spatial_usage(evaluation, str(tmp_path / "map.png"))
+    fig = figures[-1]
+    ax, bar = fig.axes
+    assert "share of the cell's steps" in bar.get_xlabel()
+    assert [t.get_text() for t in bar.get_xticklabels()] == [f"1/{K} (a tie)", "1"]
+    assert _legend_texts(ax) == [*(f"primitive {i}" for i in range(K)), "wall", "not visited", "goal"]
+    (stars,) = ax.collections
+    goals = np.unique(evaluation.goals.astype(int), axis=0)
+    np.testing.assert_array_equal(stars.get_offsets(), goals[:, ::-1])  # (col, row): x is the column
+    n = len(evaluation.episode_returns)
+    assert f"{n} evaluation episodes, {len(evaluation.chosen)} steps" in ax.get_title()
+    # goals that are not grid cells (MiniGrid's mission tokens), or none: nothing starred, no "goal" entry
+    for goals in (None, np.tile(np.arange(5.0), (len(evaluation.chosen), 1))):
+        plot_spatial_usage(dataclasses.replace(evaluation, goals=goals), str(tmp_path / "map2.png"))
+        ax = figures[-1].axes[0]
+        assert not ax.collections and "goal" not in _legend_texts(ax)
+
+
+def test_embedding_labels_its_axes_and_shows_few_goals_as_bars(logs, tmp_path, figures):
+    """PCA panels name the components and their share of the variance; a handful of distinct goals (Four-rooms) is
+    a bar per goal of the acting primitives' shares, many goals an embedding."""
+    evaluation = logs["evaluation"]
+    plot_embedding(evaluation, str(tmp_path / "emb.png"))
+    states, goals_ax, actions = figures[-1].axes
+    for ax in (states, actions):
+        assert ax.get_xlabel().startswith("PC 1 (") and "of the variance" in ax.get_xlabel()
+        assert ax.get_ylabel().startswith("PC 2 (")
+    goals = np.unique(evaluation.goals.astype(int), axis=0)
+    assert goals_ax.get_title() == f"acting primitive per goal ({len(goals)} goals)"
+    assert [t.get_text() for t in goals_ax.get_xticklabels()] == [f"({r}, {c})" for r, c in goals]
+    heights = np.array([p.get_height() for p in goals_ax.patches]).reshape(K, len(goals))
+    np.testing.assert_allclose(heights.sum(0), 1.0)  # each goal's steps, shared among the primitives
+    first = np.all(evaluation.goals == goals[0], axis=1)
+    np.testing.assert_allclose(heights[:, 0], np.bincount(evaluation.chosen[first], minlength=K) / first.sum())
+    assert f"{len(evaluation.episode_returns)} evaluation episodes" in figures[-1].get_suptitle()
+    many = np.random.default_rng(0).normal(size=(len(evaluation.chosen), 3))
+    plot_embedding(dataclasses.replace(evaluation, goals=many), str(tmp_path / "emb2.png"), kinds=["goals"])
+    (ax,) = figures[-1].axes
+    assert ax.get_title() == "goals (PCA)" and ax.get_xlabel().startswith("PC 1 (")
+
