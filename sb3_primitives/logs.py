@@ -13,7 +13,9 @@ Which runs are seeds of one method: the sub-folders of one ``<method>`` folder, 
 folders (``<log folder>/<algo>/<env>_<N>/``) are grouped by env (``<algo>/<env>``) and, when their saved
 hyperparameters (``<env>_<N>/<env>/config.yml``) differ, by configuration (``<algo>/<env> [config 2]``): two
 unrelated runs are never averaged as seeds. Seeds are interpolated on a common grid of frames (the range all seeds
-cover); the band is the normal 95% interval of the mean over seeds (``mean +- 1.96 std / sqrt(n)``).
+cover); the band is the normal 95% interval of the mean over seeds (``mean +- 1.96 std / sqrt(n)``), none with one
+seed. :func:`curve_source` says which source a run's curve comes from and whether it counts evaluation episodes or
+the training episodes themselves (``rollout/*``, monitor files).
 """
 
 from __future__ import annotations
@@ -149,9 +151,28 @@ def group_runs(method: str, run_dirs: Sequence[str]) -> dict[str, list[str]]:
     return out
 
 
+#: what each source of :func:`curve_source` measures: evaluation episodes, or the training episodes themselves
+EVALUATION, TRAINING = "evaluation episodes", "training rollouts"
+
+
+def curve_source(run_dir: str, metric: str = "success", source: str = "auto", window: int = 20) -> tuple[str, str]:
+    """
+    Which file and column :func:`load_curve` reads, and which episodes they count.
+
+    :param run_dir: A seed folder
+    :param metric: ``"success"`` or ``"reward"``
+    :param source: See :func:`load_curve`
+    :param window: Moving-average window of monitor curves
+    :return: ``(episodes, description)``: :data:`EVALUATION` or :data:`TRAINING`, and e.g.
+        ``"progress.csv rollout/success_rate (SB3's mean over the last 100 training episodes)"``
+    """
+    return _read_curve(run_dir, metric, source, window)[2:]
+
+
 def load_curve(run_dir: str, metric: str = "success", source: str = "auto", window: int = 20) -> tuple[np.ndarray, np.ndarray]:
     """
-    Read one run's learning curve (see the module docstring for the sources and their order).
+    Read one run's learning curve (see the module docstring for the sources and their order; :func:`curve_source`
+    says which one was read).
 
     :param run_dir: A seed folder
     :param metric: ``"success"`` (success rate) or ``"reward"`` (episode return)
@@ -159,6 +180,12 @@ def load_curve(run_dir: str, metric: str = "success", source: str = "auto", wind
     :param window: Moving-average window (episodes) of monitor curves
     :return: frames and values, both ``(n,)``
     """
+    x, y, _, _ = _read_curve(run_dir, metric, source, window)
+    return x, y
+
+
+def _read_curve(run_dir: str, metric: str, source: str, window: int) -> tuple[np.ndarray, np.ndarray, str, str]:
+    """:func:`load_curve`'s frames and values, and :func:`curve_source`'s episodes and description."""
     check_choice("metric", metric, METRICS)
     check_choice("source", source, SOURCES)
     if not os.path.isdir(run_dir):
@@ -168,7 +195,10 @@ def load_curve(run_dir: str, metric: str = "success", source: str = "auto", wind
             with np.load(file) as data:
                 key = "successes" if metric == "success" else "results"
                 if key in data.files and len(data[key]) > 0 and np.size(data[key][0]) > 0:
-                    return data["timesteps"].astype(np.float64), data[key].reshape(len(data[key]), -1).mean(1)
+                    n = np.shape(data[key])[1] if np.ndim(data[key]) > 1 else 1
+                    what = f"evaluations.npz {key} (EvalCallback, {n} episode{'s' if n != 1 else ''} per evaluation)"
+                    values = data[key].reshape(len(data[key]), -1).mean(1)
+                    return data["timesteps"].astype(np.float64), values, EVALUATION, what
     if source in ("auto", "progress"):
         columns = (
             ("eval/success_rate", "rollout/success_rate")
@@ -182,7 +212,10 @@ def load_curve(run_dir: str, metric: str = "success", source: str = "auto", wind
                     x, y = progress["time/total_timesteps"], progress[column]
                     valid = ~(np.isnan(x) | np.isnan(y))
                     if valid.any():
-                        return x[valid], y[valid]
+                        if column.startswith("eval/"):
+                            return x[valid], y[valid], EVALUATION, f"progress.csv {column} (EvalCallback)"
+                        what = f"progress.csv {column} (SB3's mean over the last 100 training episodes)"
+                        return x[valid], y[valid], TRAINING, what
     if source in ("auto", "monitor") and _find(run_dir, "*monitor.csv"):
         folder = sorted({os.path.dirname(f) for f in _find(run_dir, "*monitor.csv")})[0]
         monitor = read_monitor(folder)
@@ -190,9 +223,11 @@ def load_curve(run_dir: str, metric: str = "success", source: str = "auto", wind
         if column not in monitor:
             raise ValueError(f"{folder}: monitor.csv has no is_success column (Monitor(info_keywords=('is_success',)))")
         x, y = np.cumsum(monitor["l"]), monitor[column]
+        what = f"monitor.csv {column} per training episode"
         if len(x) >= window > 1:  # moving average over the last `window` episodes (SB3's results_plotter)
             x, y = window_func(x, y, window, np.mean)
-        return x, y
+            what += f", moving average over {window} episodes"
+        return x, y, TRAINING, what
     raise FileNotFoundError(f"run_dir: no {metric} curve in {run_dir!r} (source={source!r})")
 
 
@@ -214,7 +249,10 @@ def learning_curves(
     :param methods: Methods to read (default: every sub-folder with at least one readable seed)
     :param n_points: Size of the common grid of frames
     :param window: Moving-average window of monitor curves
-    :return: method -> ``frames``, ``mean``, ``low``, ``high`` (``(n_points,)``) and ``n_seeds``
+    :return: method -> ``frames``, ``mean``, ``low``, ``high`` (``(n_points,)``), ``n_seeds`` and, as 0-d string
+        arrays, ``episodes`` (:data:`EVALUATION` or :data:`TRAINING`; both, joined by " and ", when the seeds differ)
+        and ``source`` (:func:`curve_source`'s descriptions, joined by "; "). With one seed ``low == high == mean``:
+        no band
     """
     if not os.path.isdir(root):
         raise FileNotFoundError(f"root: {root!r} is not a folder")
@@ -234,22 +272,33 @@ def learning_curves(
             groups.update(group_runs(method, _sub_folders(folder)))
     out = {}
     for method, run_dirs in groups.items():
-        curves = []
+        read = []
         for run_dir in run_dirs:
             try:
-                curves.append(load_curve(run_dir, metric, source, window))
+                read.append(_read_curve(run_dir, metric, source, window))
             except (FileNotFoundError, ValueError):
                 if methods is not None:
                     raise
-        curves = [(x, y) for x, y in curves if len(x) > 0]
-        if not curves:
+        read = [r for r in read if len(r[0]) > 0]
+        if not read:
             continue
+        curves = [(x, y) for x, y, _, _ in read]
+        episodes = " and ".join(dict.fromkeys(r[2] for r in read))
+        sources = "; ".join(dict.fromkeys(r[3] for r in read))
         start, stop = max(x[0] for x, _ in curves), min(x[-1] for x, _ in curves)
         frames = np.linspace(start, stop, n_points) if stop > start else np.array([start, start])
         values = np.stack([np.interp(frames, x, y) for x, y in curves])
         mean = values.mean(0)
         half = Z_95 * values.std(0, ddof=1) / np.sqrt(len(curves)) if len(curves) > 1 else np.zeros_like(mean)
-        out[method] = dict(frames=frames, mean=mean, low=mean - half, high=mean + half, n_seeds=np.array(len(curves)))
+        out[method] = dict(
+            frames=frames,
+            mean=mean,
+            low=mean - half,
+            high=mean + half,
+            n_seeds=np.array(len(curves)),
+            episodes=np.array(episodes),
+            source=np.array(sources),
+        )
     if not out:
         raise FileNotFoundError(f"root: no method folder with a readable {metric} curve in {root!r} (ROOT/<method>/<seed>/)")
     return out
@@ -257,8 +306,11 @@ def learning_curves(
 
 __all__ = [
     "CURVE_FILES",
+    "EVALUATION",
     "METRICS",
     "SOURCES",
+    "TRAINING",
+    "curve_source",
     "group_runs",
     "has_curve",
     "is_runs_root",

@@ -12,7 +12,7 @@ function                                 shows                                  
 :func:`plot_embedding`                   2-D embedding (PCA; t-SNE with scikit-learn) of states, goals   fig. 6
                                          and actions, coloured by the acting primitive
 :func:`plot_learning_curves`             success rate (or return) vs frames, mean and 95% band over      figs. 2-5
-                                         seeds, one curve per method
+                                         seeds (none with one seed), one curve per method
 =======================================  ==============================================================  ==============
 
 This module only draws. Its inputs are read and summarised elsewhere: the usage records of
@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
@@ -534,7 +535,10 @@ def plot_learning_curves(
     dpi: int = 100,
 ) -> str:
     """
-    Learning curves of several methods, mean over seeds with a 95% band (figs. 2-5).
+    Learning curves of several methods: the mean over seeds, with a 95% band where a method has two seeds or more
+    (figs. 2-5). The title says which episodes the curves count (evaluation episodes, or the training rollouts
+    themselves when the runs have no evaluation: ``rollout/success_rate``, monitor files), a note under the axes
+    names the source (:func:`~sb3_primitives.logs.curve_source`).
 
     :param root: Folder laid out as ``ROOT/<method>/<seed>/`` (see the module docstring)
     :param path: PNG to write
@@ -550,18 +554,36 @@ def plot_learning_curves(
     curves = learning_curves(root, metric, source, methods, n_points, window)
     fig, ax = plt.subplots(figsize=figsize)
     cmap = plt.get_cmap("tab10")
+    banded = False
     for i, (method, c) in enumerate(curves.items()):
         color = cmap(i % 10)
         n_seeds = int(c["n_seeds"])
-        ax.plot(c["frames"], c["mean"], color=color, label=f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''})")
-        ax.fill_between(c["frames"], c["low"], c["high"], color=color, alpha=0.25, linewidth=0)
+        label = f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''})"
+        ax.plot(c["frames"], c["mean"], color=color, label=label)
+        if n_seeds >= 2:  # one seed has no band (its mean is the run itself)
+            ax.fill_between(c["frames"], c["low"], c["high"], color=color, alpha=0.25, linewidth=0)
+            banded = True
     ax.set_xlabel("frames")
     ax.set_ylabel("success rate" if metric == "success" else "episode return")
     if metric == "success":
         ax.set_ylim(-0.02, 1.02)
-    ax.set_title("learning curves (mean, 95% band over seeds)")
+    episodes = " and ".join(dict.fromkeys(part for c in curves.values() for part in str(c["episodes"]).split(" and ")))
+    what = "success rate" if metric == "success" else "episode return"
+    single = any(int(c["n_seeds"]) == 1 for c in curves.values())
+    if banded:
+        statistic = "mean over seeds, 95% band" + (" where 2 seeds or more" if single else "")
+    else:
+        statistic = "one seed, no band" if len(curves) == 1 else "one seed each, no band"
+    ax.set_title(f"{what} of {episodes}\n({statistic})", fontsize="medium")
     ax.legend(fontsize="small")
+    notes = ["source: " + "; ".join(dict.fromkeys(str(c["source"]) for c in curves.values()))]
+    if "training" in episodes:
+        notes.append("training rollouts: the first points average the few episodes finished by then (the shortest)")
+    note = "\n".join(textwrap.fill(n, width=int(figsize[0] * 17)) for n in notes)
+    text = fig.text(0.01, 0.01, note, fontsize=6, color="dimgrey", va="bottom", ha="left")
     fig.tight_layout()
+    bottom = text.get_window_extent(renderer=fig.canvas.get_renderer()).height / fig.bbox.height  # type: ignore[attr-defined]
+    fig.tight_layout(rect=(0, bottom + 0.01, 1, 1))
     return _save(fig, path, dpi)
 
 

@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 
 from sb3_primitives.logs import (
+    EVALUATION,
+    TRAINING,
+    curve_source,
     has_curve,
     is_runs_root,
     learning_curves,
@@ -67,6 +70,8 @@ def test_load_curve_sources(tmp_path):
     x, y = load_curve(run, window=2)  # monitor only: moving average over 2 episodes against cumulated lengths
     np.testing.assert_array_equal(x, [20, 30, 40, 50, 60])
     np.testing.assert_array_equal(y, [0.5] * 5)
+    expected = "monitor.csv is_success per training episode, moving average over 2 episodes"
+    assert curve_source(run, window=2) == (TRAINING, expected)
     x, y = load_curve(run, metric="reward", window=1)
     np.testing.assert_array_equal(x, [10, 20, 30, 40, 50, 60])
     np.testing.assert_array_equal(y, np.arange(6.0))
@@ -81,6 +86,8 @@ def test_load_curve_sources(tmp_path):
     x, y = load_curve(run)
     np.testing.assert_array_equal(x, [20])
     np.testing.assert_array_equal(y, [0.75])
+    assert curve_source(run) == (EVALUATION, "progress.csv eval/success_rate (EvalCallback)")
+    assert curve_source(run, metric="reward") == (TRAINING, "monitor.csv r per training episode")  # no reward column
     # evaluations.npz comes first: successes averaged over the evaluation episodes
     np.savez(
         os.path.join(run, "evaluations.npz"),
@@ -89,6 +96,7 @@ def test_load_curve_sources(tmp_path):
         successes=np.array([[1.0, 0.0], [1.0, 1.0]]),
     )
     x, y = load_curve(run)
+    assert curve_source(run) == (EVALUATION, "evaluations.npz successes (EvalCallback, 2 episodes per evaluation)")
     np.testing.assert_array_equal(x, [5, 15])
     np.testing.assert_array_equal(y, [0.5, 1.0])
     np.testing.assert_array_equal(load_curve(run, metric="reward")[1], [2.0, 2.0])
@@ -126,6 +134,7 @@ def test_learning_curves_mean_and_band(tmp_path):
     np.testing.assert_allclose(a["mean"] - a["low"], half, atol=1e-12)
     assert int(a["n_seeds"]) == 3 and int(curves["b"]["n_seeds"]) == 1
     np.testing.assert_array_equal(curves["b"]["low"], curves["b"]["high"])  # one seed: no band
+    assert str(a["episodes"]) == TRAINING and str(a["source"]).startswith("progress.csv rollout/success_rate")
     single = learning_curves(str(root / "a" / "1"), n_points=3)  # a run's own folder
     assert list(single) == ["1"]
     np.testing.assert_allclose(single["1"]["mean"], [0.0, 1.2, 2.4])

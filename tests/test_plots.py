@@ -337,3 +337,23 @@ def test_embedding_labels_its_axes_and_shows_few_goals_as_bars(logs, tmp_path, f
     (ax,) = figures[-1].axes
     assert ax.get_title() == "goals (PCA)" and ax.get_xlabel().startswith("PC 1 (")
 
+
+def test_learning_curves_say_which_episodes_and_band_only_with_two_seeds(logs, tmp_path, figures):
+    """Two seeds: a band, the title says so; one seed: no band promised nor drawn; a run without evaluations: the
+    title says the curve is of the training rollouts, and a note names the file and column."""
+    plot_learning_curves(logs["runs"], str(tmp_path / "two.png"))  # evaluations.npz of two seeds per method
+    ax = figures[-1].axes[0]
+    assert ax.get_title() == "success rate of evaluation episodes\n(mean over seeds, 95% band)"
+    assert len(ax.collections) == 2  # a band per method
+    assert "evaluations.npz successes (EvalCallback, 2 episodes per evaluation)" in figures[-1].texts[0].get_text()
+    plot_learning_curves(os.path.join(logs["runs"], "ppo", "0"), str(tmp_path / "one.png"))
+    ax = figures[-1].axes[0]
+    assert ax.get_title() == "success rate of evaluation episodes\n(one seed, no band)" and not ax.collections
+    assert _legend_texts(ax) == ["0 (1 seed)"]
+    run = tmp_path / "rollouts"
+    run.mkdir()
+    (run / "progress.csv").write_text("time/total_timesteps,rollout/success_rate\n128,1.0\n256,0.5\n384,0.25\n")
+    plot_learning_curves(str(run), str(tmp_path / "rollouts.png"))
+    ax, note = figures[-1].axes[0], figures[-1].texts[0].get_text()
+    assert ax.get_title().startswith("success rate of training rollouts")
+    assert "progress.csv rollout/success_rate" in note and "the first points average the few episodes" in note
