@@ -46,12 +46,14 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 
+import numpy as np
 import yaml
 
 from sb3_primitives import progress
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
 from sb3_primitives.evaluation import evaluate_success
 from sb3_primitives.plots import register_cli as register_plot_cli
+from sb3_primitives.usage import EVAL_FILE
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -981,6 +983,14 @@ def run_eval(args: argparse.Namespace) -> int:
         main_mode = " (the reported mode)" if mode == deterministic and len(results) > 1 else ""
         print(f"-- {'deterministic' if mode else 'stochastic'}{main_mode}")
         print(result.summary())
+    usage_file = model_path.parent / EVAL_FILE
+    if any(result.usage is not None for result in results.values()) and usage_file.is_file():
+        with np.load(usage_file) as saved:  # `plot` draws the usage of the run's last evaluation, not of these episodes
+            n_saved = len(saved["episode_returns"]) if "episode_returns" in saved.files else "its"
+        print(
+            f"(the usage figures of `sb3-primitives plot` count the {n_saved} episodes of the run's last evaluation "
+            f"during training, {usage_file}, not these)"
+        )
     if args.json:
         out = {"env": args.env, "model": str(model_path), "algo": algo, "deterministic": deterministic}
         out["vecnormalize"] = None if stats is None else str(stats)

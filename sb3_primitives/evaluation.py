@@ -103,7 +103,10 @@ class SuccessResult:
             f"mean reward: {self.mean_reward:.3f} +/- {self.std_reward:.3f}",
         ]
         if self.usage is not None:
-            lines.append("primitive usage: " + ", ".join(f"{k}: {u:.3f}" for k, u in enumerate(self.usage)))
+            lines.append(
+                f"primitive usage (share of the steps of these {self.n_episodes} episodes): "
+                + ", ".join(f"{k}: {u:.3f}" for k, u in enumerate(self.usage))
+            )
         return "\n".join(lines)
 
 

@@ -79,6 +79,10 @@ def primitive_colors(n_primitives: int) -> list[tuple[float, float, float]]:
     return [(float(r), float(g), float(b)) for r, g, b, _ in rgba]
 
 
+#: which steps the usage records of each phase count, for the titles
+_PHASE_TEXT = {"train": "training rollouts", "eval": "evaluation episodes"}
+
+
 def _save(fig: plt.Figure, path: str, dpi: int) -> str:
     folder = os.path.dirname(path)
     if folder:
@@ -141,7 +145,7 @@ def plot_usage_over_training(
         )
     ax.set_xlim(x_min, x_max)
     ax.set_xlabel("frames")
-    ax.set_title(f"primitive {key.replace('_', ' ')} over training ({phase})")
+    ax.set_title(f"primitive {key.replace('_', ' ')} over training ({_PHASE_TEXT.get(phase, phase)})", fontsize="medium")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
@@ -171,7 +175,8 @@ def _one_record(
         ax.set_ylim(0, 1)
         ax.set_ylabel("share of steps acted" if key == "usage" else r"mean $\alpha_k$")
         ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
-    ax.set_title(f"primitive {key.replace('_', ' ')} ({phase}): one record, at {step:.0f} frames", fontsize="medium")
+    what = f"primitive {key.replace('_', ' ')} ({_PHASE_TEXT.get(phase, phase)})"
+    ax.set_title(f"{what}: one record, at {step:.0f} frames", fontsize="medium")
     fig.tight_layout()
     return _save(fig, path, dpi)
 
@@ -211,7 +216,7 @@ def plot_usage_per_task(
     ax.set_ylabel({"usage": "share of steps acted", "alpha": r"mean $\alpha_k$", "info_cost": "mean $L_k$"}[key])
     if key != "info_cost":
         ax.set_ylim(0, 1)
-    ax.set_title(f"primitive {key.replace('_', ' ')} per task ({phase})")
+    ax.set_title(f"primitive {key.replace('_', ' ')} per task ({_PHASE_TEXT.get(phase, phase)})", fontsize="medium")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
@@ -269,6 +274,7 @@ def plot_information_over_training(
     ax_cost.set_xlabel("frames")
     ax_cost.set_ylabel("mean information cost $L_k$ (nats)")
     ax_cost.set_title("information cost per primitive")
+    ax_cost.ticklabel_format(axis="y", useOffset=False)  # an offset label ("+2.501") would sit on the title
     ax_cost.legend(fontsize="small")
     ax_entropy.plot(frames, entropy, color="black")
     ax_entropy.axhline(np.log(k), color="grey", linestyle="--", linewidth=1, label=r"$\log K$ (uniform $\alpha$)")

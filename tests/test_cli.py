@@ -279,6 +279,26 @@ def test_eval_progress_bar(capsys, monkeypatch, saved_models):
         assert capsys.readouterr().err == ""
 
 
+def test_eval_says_which_episodes_its_usage_counts(tmp_path, capsys, saved_models):
+    """eval's usage is over its own episodes; beside a run's usage_eval.npz it says `plot` counts those instead."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_primitives.usage import evaluate_usage
+
+    shutil.copy(saved_models / "primitives.zip", tmp_path / "model.zip")
+    argv = ["eval", "--env", FR, "--model", str(tmp_path / "model.zip"), "--episodes", "2", "--n-envs", "1", "--one-mode",
+            "--num-threads", "1"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "primitive usage (share of the steps of these 2 episodes): 0: " in out and "usage_eval.npz" not in out
+    env = make_vec_env(FR, n_envs=1, seed=0, env_kwargs=dict(max_steps=20))
+    evaluate_usage(PPO.load(tmp_path / "model.zip", device="cpu"), env, 3).save(str(tmp_path / "usage_eval.npz"))
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    expected = "(the usage figures of `sb3-primitives plot` count the 3 episodes of the run's last evaluation during training"
+    assert expected in out and str(tmp_path / "usage_eval.npz") in out
+
+
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory):

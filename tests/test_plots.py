@@ -96,11 +96,12 @@ def logs(tmp_path_factory):
     return dict(log_dir=log_dir, evaluation=evaluation, runs=str(runs), model=model)
 
 
-def test_usage_over_training(logs, tmp_path):
+def test_usage_over_training(logs, tmp_path, figures):
     # v0: rollouts ending at 64, 128, 192 frames; v1: 256, 320, 384
     assert task_boundaries(logs["log_dir"]) == [(64.0, "v0"), (224.0, "v1")]
     path = plot_usage_over_training(logs["log_dir"], str(tmp_path / "a.png"), figsize=(6, 3.5), dpi=100)
     assert png_shape(path) == (350, 600, 4)
+    assert figures[-1].axes[0].get_title() == "primitive usage over training (training rollouts)"
     path = plot_usage_over_training(
         logs["log_dir"], str(tmp_path / "b.png"), key="info_cost", task="v1", figsize=(4, 3), dpi=50
     )
@@ -112,18 +113,15 @@ def test_usage_over_training(logs, tmp_path):
 
 
 @pytest.mark.parametrize("key", ["usage", "info_cost"])
-def test_usage_over_training_with_one_record_is_not_empty(tmp_path, monkeypatch, key):
+def test_usage_over_training_with_one_record_is_not_empty(tmp_path, figures, key):
     """A run shorter than the evaluation frequency has one phase='eval' record: a stacked bar, the title saying so
     (a stack plot of one point is empty axes)."""
     record = dict(phase="eval", timesteps=8192, task=None, n_steps=100, n_primitives=3, usage=[0.2, 0.3, 0.5],
                   alpha=[0.3, 0.3, 0.4], info_cost=[0.1, 0.2, 0.3])  # fmt: skip
-    figures = []
-    save = sb3_primitives.plots._save
-    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (figures.append(fig), save(fig, path, dpi))[1])
     path = plot_usage_over_training([record], str(tmp_path / "one.png"), key=key, phase="eval")
     assert png_shape(path) == (350, 600, 4)
     (ax,) = figures[0].axes
-    assert "one record, at 8192 frames" in ax.get_title()
+    assert ax.get_title().endswith("(evaluation episodes): one record, at 8192 frames")
     heights = [patch.get_height() for patch in ax.patches]
     np.testing.assert_allclose(heights, record[key])
 
