@@ -196,6 +196,42 @@ def test_aggregation_on_a_fixture(tmp_path):
     assert "| fourrooms_continual |" in table and "1.00 [" in table and "not yet run at the paper's budget" in table
 
 
+def test_report_of_one_seed_warns_and_curves_show_every_method(tmp_path, capsys, monkeypatch):
+    """One seed per method: `reproduce --report` warns, the report writes "1 seed" where an interval would be
+    degenerate ([0.40, 0.40]) and gives no verdict; curves.png draws no band, labels the thresholds, and a method
+    that reached a threshold at its first evaluation (frame 0) is a line across the phase, not an invisible point."""
+    import matplotlib.figure
+
+    budget = 1000
+    write_fixture(tmp_path, "primitives", 0, [1.0, 1.0, 0.4], [0, 300, 1000], [True, True, False], budget)
+    write_fixture(tmp_path, "flat_transfer", 0, [1.0, 0.5, 0.2], [800, 1000, 1000], [True, False, False], budget)
+    folder = tmp_path / "fourrooms_continual" / "primitives" / "seed_0"
+    rows = (folder / "curve.csv").read_text().splitlines()
+    # 2goals reached at its first evaluation: its only row is at frame 0
+    (folder / "curve.csv").write_text("\n".join(r for r in rows if not r.startswith("2goals,x,0,0,0.0")) + "\n")
+    figures = []
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", lambda fig, *args, **kwargs: figures.append(fig))
+    assert main(["reproduce", "--report", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    warning = captured.err.strip()
+    assert len(warning.splitlines()) == 1 and "sb3-primitives reproduce: warning: fourrooms_continual: one seed for" in warning
+    assert "primitives, flat_transfer" in warning and "--seeds 0 1 2 3 4" in warning
+    text = (tmp_path / "fourrooms_continual" / "report.md").read_text()
+    assert "**One seed** for primitives, flat_transfer" in text
+    assert "[0.40, 0.40]" not in text and "0.40 (1 seed)" in text and "| 0.50 (1 seed) |" in text  # P(improvement)
+    assert "not tested (one seed" in (tmp_path / "README_table.md").read_text()
+    curves = figures[0]
+    assert curves.axes[0].get_ylabel() == "success rate (one seed, no CI)"
+    for ax, threshold in zip(curves.axes, ("100%", "100%", "60%")):
+        assert not ax.collections  # no band
+        assert [t.get_text() for t in ax.texts] == [f"threshold {threshold}"]
+        for line in ax.get_lines()[:2]:  # the methods (the threshold's line comes last)
+            assert np.ptp(line.get_xdata()) > 0, (ax.get_title(), line.get_label())
+    first = curves.axes[0]
+    assert [line.get_label() for line in first.get_lines()[:2]] == ["primitives (1 seed)", "flat_transfer (1 seed)"]
+    np.testing.assert_array_equal(first.get_lines()[0].get_ydata(), 1.0)  # reached at frame 0: 1.0 all along
+
+
 def test_bad_arguments(tmp_path, capsys, monkeypatch):
     experiment = get_experiment("antmaze")
     with pytest.raises(OptionError, match="experiment must be one of"):

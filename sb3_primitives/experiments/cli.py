@@ -55,6 +55,10 @@ def list_experiments() -> str:
     return "\n".join(lines)
 
 
+def _warn(line: str) -> None:
+    print(f"sb3-primitives reproduce: warning: {line}", file=sys.stderr)
+
+
 def run_reproduce(args: argparse.Namespace) -> int:
     """The ``reproduce`` sub-command (``func`` of its parser)."""
     from sb3_primitives import progress as bars
@@ -69,7 +73,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
         if args.experiment is not None:
             raise CLIError("--report DIR reports a results folder: give no EXPERIMENT with it")
         try:
-            written = report.write_report(args.report)
+            written = report.write_report(args.report, warn=_warn)
         except OptionError as error:
             raise CLIError(str(error)) from None
         print("wrote " + ", ".join(str(p) for p in written))
@@ -125,7 +129,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     failed = [o for o in outcomes if o["status"] == "failed"]
     if not args.no_report:
         try:
-            written = report.write_report(args.out)
+            written = report.write_report(args.out, warn=_warn)
             print("wrote " + ", ".join(str(p) for p in written if p.suffix == ".md"))
         except OptionError as error:
             print(f"no report: {error}", file=sys.stderr)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,31 @@ def _order(methods: list[str]) -> list[str]:
 
 def _fmt(value: float | None, digits: int = 2) -> str:
     return "n/a" if value is None or not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def _with_ci(value: float | None, ci: Any, n_seeds: int, fmt: Any = None) -> str:
+    """``value [low, high]``, or ``value (1 seed)`` where an interval over seeds cannot be estimated."""
+    fmt = fmt or _fmt
+    if n_seeds < 2:
+        return f"{fmt(value)} (1 seed)"
+    return f"{fmt(value)} [{fmt(ci[0])}, {fmt(ci[1])}]"
+
+
+def one_seed_methods(summary: dict[str, Any]) -> list[str]:
+    """:return: the methods of a summary with fewer than two seeds (no interval, no probability of improvement)"""
+    return [method for method, entry in summary["methods"].items() if entry["n_seeds"] < 2]
+
+
+def seed_warnings(summary: dict[str, Any]) -> list[str]:
+    """:return: a warning per experiment whose methods have one seed (what ``reproduce --report`` prints)"""
+    single = one_seed_methods(summary)
+    if not single:
+        return []
+    return [
+        f"{summary['experiment']['name']}: one seed for {', '.join(single)}: no confidence intervals, probabilities of "
+        "improvement or verdicts for them (a bootstrap over one seed is that seed's value); run two or more "
+        "(--seeds 0 1 2 3 4)"
+    ]
 
 
 def _frames_text(value: float) -> str:
@@ -152,7 +178,9 @@ def _curves(runs: dict[str, list[dict[str, Any]]], summary: dict[str, Any], path
 
     phases = summary["experiment"]["phases"]
     fig, axes = plt.subplots(1, len(phases), figsize=(4.2 * len(phases), 3.4), squeeze=False)
+    banded = False
     for ax, phase in zip(axes[0], phases):
+        per_method = {}
         for method in _order(list(runs)):
             curves = [
                 [
@@ -163,21 +191,39 @@ def _curves(runs: dict[str, list[dict[str, Any]]], summary: dict[str, Any], path
                 for run in runs[method]
             ]
             curves = [c for c in curves if c]
-            if not curves:
-                continue
-            end = max(c[-1][0] for c in curves)
-            grid = np.linspace(0, end, 21)
+            if curves:
+                per_method[method] = curves
+        # one frame axis per phase: a run that stopped at its threshold keeps its last value up to the longest run's
+        # end (a method that reached it at its first evaluation, frame 0, is then a line, not a point)
+        end = max((c[-1][0] for curves in per_method.values() for c in curves), default=0)
+        if end <= 0:
+            end = max(1, round(summary["budget"] * phase.get("budget_scale", 1.0)))
+        grid = np.linspace(0, end, 21)
+        for method, curves in per_method.items():
             values = np.stack([stats.curve_at([f for f, _ in c], [v for _, v in c], grid) for c in curves])
             centre = np.array([stats.iqm(values[:, i]) for i in range(len(grid))])
-            bands = np.array([stats.bootstrap_ci(values[:, i], stats.iqm, 500) for i in range(len(grid))])
-            (line,) = ax.plot(grid, centre, drawstyle="steps-post", label=f"{method} ({len(curves)})")
-            ax.fill_between(grid, bands[:, 0], bands[:, 1], step="post", color=line.get_color(), alpha=0.2)
+            seeds = f"{len(curves)} seed{'s' if len(curves) != 1 else ''}"
+            (line,) = ax.plot(grid, centre, drawstyle="steps-post", label=f"{method} ({seeds})")
+            if len(curves) >= 2:  # one seed: no band (a bootstrap of one run is that run)
+                bands = np.array([stats.bootstrap_ci(values[:, i], stats.iqm, 500) for i in range(len(grid))])
+                ax.fill_between(grid, bands[:, 0], bands[:, 1], step="post", color=line.get_color(), alpha=0.2)
+                banded = True
         if phase["threshold"] is not None:
             ax.axhline(phase["threshold"], color="grey", lw=0.8, ls="--")
+            ax.annotate(  # on the left, where the curves are still low
+                f"threshold {phase['threshold']:.0%}",
+                (0.0, phase["threshold"]),
+                xycoords=("axes fraction", "data"),
+                xytext=(3, -9 if phase["threshold"] > 0.9 else 3),
+                textcoords="offset points",
+                ha="left",
+                fontsize=7,
+                color="dimgrey",
+            )
         ax.set_title(f"{phase['name']} ({phase['env_id']})", fontsize=8)
         ax.set_xlabel("frames in the phase")
         ax.set_ylim(-0.02, 1.02)
-    axes[0][0].set_ylabel("success rate (IQM, 95% CI)")
+    axes[0][0].set_ylabel("success rate (IQM over seeds, 95% CI)" if banded else "success rate (one seed, no CI)")
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -197,9 +243,14 @@ def _scores_png(summary: dict[str, Any], path: Path) -> None:
     for i, method in enumerate(methods):
         per_key = summary["methods"][method]["per_key"]
         centre = np.array([per_key[k]["iqm"] for k in keys])
+        n_seeds = summary["methods"][method]["n_seeds"]
+        if n_seeds < 2:  # one seed: no interval (a bootstrap of one run is that run)
+            ax.bar(np.arange(len(keys)) + i * width, centre, width, label=f"{method} (1 seed, no CI)")
+            continue
         low = centre - np.array([per_key[k]["iqm_ci"][0] for k in keys])
         high = np.array([per_key[k]["iqm_ci"][1] for k in keys]) - centre
-        ax.bar(np.arange(len(keys)) + i * width, centre, width, yerr=[low, high], capsize=3, label=method)
+        x = np.arange(len(keys)) + i * width
+        ax.bar(x, centre, width, yerr=[low, high], capsize=3, label=f"{method} ({n_seeds} seeds)")
     ax.set_xticks(np.arange(len(keys)) + width * (len(methods) - 1) / 2)
     ax.set_xticklabels([k.split("->")[-1].replace("Primitives-", "") for k in keys], fontsize=7)
     ax.set_ylabel("final success (IQM, 95% CI)")
@@ -223,6 +274,14 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
         f"stratified-bootstrap 95% CIs ({REPS} resamples).",
         "",
     ]
+    single = one_seed_methods(summary)
+    if single:
+        lines += [
+            f"**One seed** for {', '.join(single)}: no 95% interval, probability of improvement or verdict is "
+            'estimated for them (a bootstrap over one seed is that seed\'s value; the cells say "1 seed"). Run two '
+            "seeds or more.",
+            "",
+        ]
     keys = summary["keys"]
     header = ["method", "seeds", *[f"{k} IQM [95% CI]" for k in keys], "IQM [95% CI]", "median [95% CI]"]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -230,9 +289,10 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
         if "per_key" not in entry:
             lines.append(f"| {method} | {entry['n_seeds']} | " + " | ".join(["n/a"] * (len(keys) + 2)) + " |")
             continue
-        cells = [f"{_fmt(v['iqm'])} [{_fmt(v['iqm_ci'][0])}, {_fmt(v['iqm_ci'][1])}]" for v in entry["per_key"].values()]
-        cells.append(f"{_fmt(entry['iqm'])} [{_fmt(entry['iqm_ci'][0])}, {_fmt(entry['iqm_ci'][1])}]")
-        cells.append(f"{_fmt(entry['median'])} [{_fmt(entry['median_ci'][0])}, {_fmt(entry['median_ci'][1])}]")
+        n = entry["n_seeds"]
+        cells = [_with_ci(v["iqm"], v["iqm_ci"], n) for v in entry["per_key"].values()]
+        cells.append(_with_ci(entry["iqm"], entry["iqm_ci"], n))
+        cells.append(_with_ci(entry["median"], entry["median_ci"], n))
         lines.append(f"| {method} | {entry['n_seeds']} | " + " | ".join(cells) + " |")
     usage = {m: e["least_used"] for m, e in summary["methods"].items() if "least_used" in e}
     if usage:
@@ -251,9 +311,10 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
         names = summary["threshold_phases"]
         lines += ["| method | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
         for method, entry in summary["methods"].items():
-            cells = [
-                f"{_frames_text(f['median'])} [{_frames_text(f['median_ci'][0])}, {_frames_text(f['median_ci'][1])}] "
-                f"({f['reached']}/{entry['n_seeds']})"
+            n = entry["n_seeds"]
+            cells = [  # one seed: its frames, "(1/1)" or "(0/1)" says it is one
+                f"{_with_ci(f['median'], f['median_ci'], n, _frames_text) if n >= 2 else _frames_text(f['median'])} "
+                f"({f['reached']}/{n})"
                 for f in entry["frames"].values()
             ]
             lines.append(f"| {method} | " + " | ".join(cells) + " |")
@@ -270,8 +331,9 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
             cells = []
             for y in methods:
                 if (x, y) in summary["improvement"]:
-                    p, (lo, hi) = summary["improvement"][(x, y)]
-                    cells.append(f"{_fmt(p)} [{_fmt(lo)}, {_fmt(hi)}]")
+                    p, ci = summary["improvement"][(x, y)]
+                    n = min(summary["methods"][x]["n_seeds"], summary["methods"][y]["n_seeds"])
+                    cells.append(_with_ci(p, ci, n))
                 else:
                     cells.append("")
             lines.append(f"| {x} | " + " | ".join(cells) + " |")
@@ -279,8 +341,8 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
         "",
         "![curves](curves.png)",
         "",
-        "Success rate vs frames in each phase: IQM over seeds with a 95% bootstrap band "
-        "(a run that stopped at its threshold keeps its last value).",
+        "Success rate vs frames in each phase: IQM over seeds with a 95% bootstrap band (methods with two seeds or "
+        "more), the phase's threshold dashed; a run that stopped at its threshold keeps its last value.",
         "",
         "![scores](scores.png)",
         "",
@@ -289,7 +351,9 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
 
 
 def verdict(summary: dict[str, Any], ours: str, baseline: str) -> tuple[str, str]:
-    """:return: ``(outcome at our budget, verdict)`` of ``ours`` against ``baseline``"""
+    """:return: ``(outcome at our budget, verdict)`` of ``ours`` against ``baseline`` (none with one seed of either)"""
+    if min(summary["methods"][ours]["n_seeds"], summary["methods"][baseline]["n_seeds"]) < 2:
+        return "one seed: not compared", "not tested (one seed: run two or more)"
     _, (lo, hi) = summary["improvement"][(ours, baseline)]
     outcome = f"{ours} better" if lo > 0.5 else f"{baseline} better" if hi < 0.5 else "no difference detected"
     if summary["budget"] < summary["experiment"]["paper_budget"]:
@@ -308,7 +372,7 @@ def _metric_text(summary: dict[str, Any], entry: dict[str, Any]) -> str:
     success = "n/a"
     if "per_key" in entry:
         success = ", ".join(
-            f"{k.split('->')[-1].replace('Primitives-', '')} {_fmt(v['iqm'])} [{_fmt(v['iqm_ci'][0])}, {_fmt(v['iqm_ci'][1])}]"
+            f"{k.split('->')[-1].replace('Primitives-', '')} {_with_ci(v['iqm'], v['iqm_ci'], entry['n_seeds'])}"
             for k, v in entry["per_key"].items()
         )
     if summary["experiment"]["claim_metric"] != "frames":
@@ -335,23 +399,27 @@ def readme_table(summaries: list[dict[str, Any]]) -> str:
         for baseline in methods:
             if baseline == ours or (ours, baseline) not in summary["improvement"]:
                 continue
-            p, (lo, hi) = summary["improvement"][(ours, baseline)]
+            p, ci = summary["improvement"][(ours, baseline)]
             _, text = verdict(summary, ours, baseline)
+            n = min(seeds, summary["methods"][baseline]["n_seeds"])
             lines.append(
                 f"| {experiment['name']} | {experiment['paper']} | {_frames_text(summary['budget'])} per phase / "
-                f"{seeds} seeds | {_ours_text(summary, ours)} | {baseline}: {_ours_text(summary, baseline)} | "
-                f"{_fmt(p)} [{_fmt(lo)}, {_fmt(hi)}] | {text} |"
+                f"{seeds} seed{'s' if seeds != 1 else ''} | {_ours_text(summary, ours)} | {baseline}: "
+                f"{_ours_text(summary, baseline)} | {_with_ci(p, ci, n)} | {text} |"
             )
     return "\n".join(lines) + "\n"
 
 
-def write_report(out: str | os.PathLike, reps: int = REPS, figures: bool = True) -> list[Path]:
+def write_report(
+    out: str | os.PathLike, reps: int = REPS, figures: bool = True, warn: Callable[[str], None] | None = None
+) -> list[Path]:
     """
     Write the reports of every experiment found in ``out`` and ``out/README_table.md``.
 
     :param out: A results folder of ``sb3-primitives reproduce``
     :param reps: Bootstrap resamples
     :param figures: Also draw the PNGs
+    :param warn: Called with each warning (:func:`seed_warnings`: methods with one seed), or None
     :return: The files written
     """
     runs = load_runs(out)
@@ -362,6 +430,9 @@ def write_report(out: str | os.PathLike, reps: int = REPS, figures: bool = True)
     for name in sorted(runs):
         summary = summarise(runs[name], reps)
         summaries.append(summary)
+        if warn is not None:
+            for line in seed_warnings(summary):
+                warn(line)
         folder = Path(out) / name
         (folder / "report.md").write_text(experiment_markdown(summary))
         written.append(folder / "report.md")
@@ -375,4 +446,14 @@ def write_report(out: str | os.PathLike, reps: int = REPS, figures: bool = True)
     return written
 
 
-__all__ = ["experiment_markdown", "frames_claim", "load_runs", "readme_table", "summarise", "verdict", "write_report"]
+__all__ = [
+    "experiment_markdown",
+    "frames_claim",
+    "load_runs",
+    "one_seed_methods",
+    "readme_table",
+    "seed_warnings",
+    "summarise",
+    "verdict",
+    "write_report",
+]
