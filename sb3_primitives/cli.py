@@ -78,6 +78,12 @@ STRING_KEYS = ("policy", "policy_kwargs", "env_wrapper", "learning_rate", "clip_
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 #: the normalization statistics of a ``VecNormalize`` (rl-zoo3 saves them beside the model, or in ``<env id>/``)
 VECNORMALIZE_FILE = "vecnormalize.pkl"
+#: ``eval``'s default episodes per mode: both modes in about a minute on Pickup (44 s measured for a barely trained
+#: model, whose deterministic episodes all run to the 500-step limit); the paper's number is ``--paper``
+EVAL_EPISODES = 50
+PAPER_EPISODES = 500
+#: ``eval`` writes its results beside the model as ``<model stem>`` + this
+EVAL_RESULT_SUFFIX = "_eval.json"
 
 T = TypeVar("T")
 
@@ -991,13 +997,40 @@ def run_eval(args: argparse.Namespace) -> int:
             f"(the usage figures of `sb3-primitives plot` count the {n_saved} episodes of the run's last evaluation "
             f"during training, {usage_file}, not these)"
         )
+    out = {"env": args.env, "model": str(model_path), "algo": algo, "deterministic": deterministic}
+    out.update(seed=args.seed, n_envs=args.n_envs, vecnormalize=None if stats is None else str(stats))
+    out.update(results[deterministic].to_dict())
+    out["modes"] = {"deterministic" if mode else "stochastic": result.to_dict() for mode, result in results.items()}
+    if args.save:
+        path = model_path.with_name(model_path.stem + EVAL_RESULT_SUFFIX)
+        try:
+            write_json_atomic(path, out)
+            print(f"results: {path}")
+        except OSError as error:  # a read-only run folder: the results are on stdout all the same
+            print(f"sb3-primitives eval: warning: cannot write {path}: {_short(error)}", file=sys.stderr)
     if args.json:
-        out = {"env": args.env, "model": str(model_path), "algo": algo, "deterministic": deterministic}
-        out["vecnormalize"] = None if stats is None else str(stats)
-        out.update(results[deterministic].to_dict())
-        out["modes"] = {"deterministic" if mode else "stochastic": result.to_dict() for mode, result in results.items()}
         print(json.dumps(out))
     return 0
+
+
+def write_json_atomic(path: str | os.PathLike, payload: Any) -> None:
+    """
+    Write ``payload`` as JSON to ``path`` atomically: into a temporary file in the same folder, then ``os.replace``
+    (a reader never sees half a file; an interrupted write leaves the old one).
+
+    :param path: The file
+    :param payload: A JSON-serialisable object
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", encoding="utf-8") as file:
+            json.dump(payload, file, indent=1)
+            file.write("\n")
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
 
 
 # --- parser ----------------------------------------------------------------------------------------------------
@@ -1009,11 +1042,16 @@ def _import_gym_packages(modules: Sequence[str]) -> None:
             raise CLIError(f"cannot import --gym-packages {module!r}: {_short(error)}") from None
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
+def _common(parser: argparse.ArgumentParser, num_threads: int = -1, threads_why: str = "") -> None:
     parser.add_argument("--env", required=True, help="gymnasium env id (the paper's: Primitives-*)")
     parser.add_argument("--seed", type=_at_least(0), default=0, help="random seed")
     parser.add_argument("--device", default="auto", help="torch device")
-    parser.add_argument("--num-threads", type=int, default=-1, help="torch threads (-1: torch's default)")
+    parser.add_argument(
+        "--num-threads",
+        type=int,
+        default=num_threads,
+        help=f"torch threads (-1: torch's default; default {num_threads}{threads_why})",
+    )
     parser.add_argument("--gym-packages", nargs="*", default=[], help="modules to import that register more env ids")
 
 
@@ -1068,10 +1106,20 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = subparsers.add_parser(
         "eval", help="success rate with a 95%% Wilson interval, episode stats, usage; stochastic and deterministic"
     )
-    _common(evaluate)
+    _common(evaluate, num_threads=1, threads_why=": a batch of a few observations gains nothing from more, and torch's "
+            "threads slow it down many times on a busy machine")  # fmt: skip
     evaluate.add_argument("--model", required=True, help="saved model (.zip) or a run folder (<run>/<env>.zip)")
     evaluate.add_argument("--algo", default=None, help="algorithm (default: from the run's args.yml or the model)")
-    evaluate.add_argument("--episodes", type=_at_least(1), default=500, help="number of episodes (paper: 500)")
+    episodes = evaluate.add_mutually_exclusive_group()
+    episodes.add_argument(
+        "--episodes", type=_at_least(1), default=EVAL_EPISODES,
+        help=f"number of episodes per mode (default {EVAL_EPISODES}: about a minute on Pickup for both modes, a Wilson "
+        f"interval of about +/- 0.14; --paper: {PAPER_EPISODES})",
+    )  # fmt: skip
+    episodes.add_argument(
+        "--paper", dest="episodes", action="store_const", const=PAPER_EPISODES,
+        help=f"the paper's {PAPER_EPISODES} episodes (about ten times as long as the default)",
+    )  # fmt: skip
     evaluate.add_argument("--n-envs", type=_at_least(1), default=10, help="parallel envs (paper: 10 processes)")
     evaluate.add_argument(
         "--vecnormalize",
@@ -1091,6 +1139,10 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     evaluate.add_argument("--one-mode", action="store_true", help="evaluate only the reported mode (default: both)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    evaluate.add_argument(
+        "--no-save", dest="save", action="store_false",
+        help="do not write the results (the --json object) to <model>_eval.json beside the model (default: written)",
+    )  # fmt: skip
     evaluate.add_argument(
         "--progress-bar", action=argparse.BooleanOptionalAction, default=None,
         help="a bar of the finished episodes on stderr (default: when stderr is a terminal and --verbose >= 1)",

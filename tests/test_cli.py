@@ -299,6 +299,47 @@ def test_eval_says_which_episodes_its_usage_counts(tmp_path, capsys, saved_model
     assert expected in out and str(tmp_path / "usage_eval.npz") in out
 
 
+def test_eval_writes_its_results_beside_the_model(tmp_path, capsys, saved_models, monkeypatch):
+    """<model>_eval.json beside the model, the --json object, written atomically (no temporary file left); none with
+    --no-save; a folder that cannot be written is a warning, the results still on stdout."""
+    shutil.copy(saved_models / "primitives.zip", tmp_path / "model.zip")
+    argv = ["eval", "--env", FR, "--model", str(tmp_path / "model.zip"), "--episodes", "2", "--n-envs", "1", "--one-mode",
+            "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    saved = tmp_path / "model_eval.json"
+    assert f"results: {saved}" in out
+    assert json.loads(saved.read_text()) == last_json(out)
+    assert last_json(out)["n_episodes"] == 2 and last_json(out)["seed"] == 0 and last_json(out)["n_envs"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "model_eval.json"]
+    saved.unlink()
+    assert main([*argv, "--no-save"]) == 0
+    assert "results:" not in capsys.readouterr().out and not saved.exists()
+
+    def refuse(src, dst):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "replace", refuse)
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert f"sb3-primitives eval: warning: cannot write {saved}" in captured.err and last_json(captured.out)["n_episodes"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # the temporary file is removed
+
+
+def test_eval_default_episodes_and_the_papers_500():
+    """50 episodes per mode by default (both modes of a barely trained Pickup model in 44 s: about a minute), the
+    paper's 500 with --paper; one torch thread unless asked."""
+    from sb3_primitives.cli import build_parser
+
+    parser = build_parser()
+    base = ["eval", "--env", FR, "--model", "m.zip"]
+    args = parser.parse_args(base)
+    assert args.episodes == 50 and args.num_threads == 1 and args.save
+    assert parser.parse_args([*base, "--paper"]).episodes == 500
+    assert parser.parse_args([*base, "--episodes", "7"]).episodes == 7
+    assert main([*base, "--paper", "--episodes", "7"]) == 2  # one or the other
+
+
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory):
