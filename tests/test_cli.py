@@ -340,6 +340,39 @@ def test_eval_default_episodes_and_the_papers_500():
     assert main([*base, "--paper", "--episodes", "7"]) == 2  # one or the other
 
 
+def test_record_a_video_as_rl_zoo3_finds_and_names_it(tmp_path, capsys, saved_models):
+    """record (alias enjoy): -f LOG --algo A (latest run, or --exp-id), --load-best / --load-last-checkpoint, or
+    --model; one annotated frame per step, at most -n, in <run>/videos/<final-model|best-model|checkpoint-N>-<algo>-<env>."""
+    import imageio.v3 as iio
+
+    logs = tmp_path / "logs"
+    for n in (1, 2):
+        run = run_folder(logs, "primitives_ppo", FR, n)
+        run.mkdir(parents=True)
+        for name in (f"{FR}.zip", "best_model.zip", "rl_model_64_steps.zip", "rl_model_128_steps.zip"):
+            shutil.copy(saved_models / "primitives.zip", run / name)
+    common = ["--env", FR, "-n", "6", "--format", "gif"]
+    assert main(["record", *common, "-f", str(logs), "--algo", "primitives_ppo"]) == 0
+    out = capsys.readouterr().out
+    video = run_folder(logs, "primitives_ppo", FR, 2) / "videos" / f"final-model-primitives_ppo-{FR}.gif"
+    assert f"wrote {video}: 6 frames (-n 6 reached), 1 episode" in out and "acting primitive's share" in out
+    assert iio.imread(video, index=None).shape[0] == 6
+    assert main(["enjoy", *common, "-f", str(logs), "--algo", "primitives_ppo", "--exp-id", "1", "--load-best"]) == 0
+    assert (run_folder(logs, "primitives_ppo", FR, 1) / "videos" / f"best-model-primitives_ppo-{FR}.gif").is_file()
+    run = run_folder(logs, "primitives_ppo", FR, 1)
+    assert main(["record", *common, "--model", str(run), "--load-last-checkpoint", "-o", str(tmp_path / "v")]) == 0
+    assert (tmp_path / "v" / f"checkpoint-128-primitives_ppo-{FR}.gif").is_file()
+    capsys.readouterr()
+    for argv, message in (
+        (["--model", str(saved_models / "flat.zip"), "--env", "CartPole-v1"], "has no primitives to show"),
+        (["-f", str(logs)], "-f LOG_FOLDER needs --algo"),
+        (["-f", str(tmp_path / "none"), "--algo", "primitives_ppo"], "no run of primitives_ppo on"),
+        (["--model", str(run), "--load-checkpoint", "7"], "rl_model_7_steps.zip' not found"),
+        ([], "give --model"),
+    ):
+        check_error(capsys, ["record", *common, *argv], message)
+
+
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory):
