@@ -564,7 +564,7 @@ _DETECTABLE = ("primitives_ppo", "primitives_a2c", "ppo", "a2c")
 
 
 def _algo_of(data: dict[str, Any]) -> str | None:
-    """:return: which of :data:`_DETECTABLE` wrote a model's ``data`` (JSON), or None (another algorithm)."""
+    """:return: which of ``_DETECTABLE`` wrote a model's ``data`` (JSON), or None (another algorithm)."""
     policy_class = data.get("policy_class")
     policy_module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
     primitives = "beta_ind" in data or str(policy_module).startswith("sb3_primitives")
@@ -602,7 +602,7 @@ def _zoo_file(model_path: str | os.PathLike, env_id: str, name: str) -> dict[str
 def detect_algo(path: str | os.PathLike, env_id: str | None = None) -> str | None:
     """
     Tell which algorithm saved a model zip: from rl-zoo3's ``args.yml`` of its run (``<run>/<env id>/args.yml``), else
-    from its ``data`` (for :data:`_DETECTABLE`; the zip is checked, see :func:`load_model`).
+    from its ``data`` (for ``_DETECTABLE``; the zip is checked, see :func:`load_model`).
 
     :param path: The ``.zip``
     :param env_id: The env id (names rl-zoo3's sub-folder)
@@ -924,7 +924,7 @@ def _remove_failed_runs(algo_folder: Path, before: set[Path] | None) -> None:
 def run_train(args: argparse.Namespace, passthrough: Sequence[str] = ()) -> int:
     """
     ``sb3-primitives train``: check, then rl-zoo3's training (:func:`sb3_primitives.zoo.main`). When the training
-    fails, its run folder is removed if nothing was trained in it (:func:`_remove_failed_runs`) and the error is
+    fails, its run folder is removed if nothing was trained in it (``_remove_failed_runs``) and the error is
     raised again with its traceback.
     """
     log_dir = Path(args.log_dir or "logs")

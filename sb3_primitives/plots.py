@@ -17,10 +17,10 @@ function                                 shows                                  
 
 This module only draws. Its inputs are read and summarised elsewhere: the usage records of
 :class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
-:func:`~sb3_primitives.usage.evaluate  _usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
-the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. The data
-functions that used to live here (``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``,
-``spatial_usage``, ``task_boundaries``, ``usage_per_task``) are re-exported, so their old import path keeps working.
+:func:`~sb3_primitives.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
+the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. Those
+modules' ``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``, ``spatial_usage``,
+``task_boundaries`` and ``usage_per_task`` can also be imported from here (their import path before 0.2).
 
 Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for, from any run
 folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo train``: ``<log folder>/<algo>/<env>_<N>/``; a plain

@@ -56,6 +56,7 @@ _LAZY = {
     "TwoContextCartPoleEnv": "contexts",
 }
 
+#: the paper's task ids (and the memory task), registered when the package is imported
 ENV_IDS: tuple[str, ...] = (
     "Primitives-Pickup-v0",
     "Primitives-Unlock-v0",

@@ -50,6 +50,8 @@ if TYPE_CHECKING:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv
 
 _R, _G = "r", "g"
+#: the cross maze's gymnasium-robotics ``maze_map`` by number of goals (3, 10): 1 wall, 0 free, "r" the ant's start,
+#: "g" a goal cell
 CROSS_MAZE: dict[int, list[list[int | str]]] = {
     3: [
         [1, 1, 1, 1, 1, 1, 1, 1, 1],
@@ -190,7 +192,8 @@ class AntCrossMazeEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.concatenate((obs["observation"], goal))
 
     def robot_observation(self) -> np.ndarray:
-        """The robot part of the observation for the current MuJoCo state (``qpos[2:]``, ``qvel``[, contact forces])."""
+        """The robot part of the observation for the current MuJoCo state (``qpos[2:]``, ``qvel``, and the contact forces
+        when they are observed)."""
         return self.ant_env._get_obs()[2:]
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:

@@ -55,9 +55,9 @@ from sb3_primitives.checks import OptionError, check_bool, check_choice, check_i
 
 PAD_TOKEN = "<pad>"
 
-# ONE vocabulary for all tasks (appendix C: "a shared vocabulary"). Append only, never reorder: ids are part of
-# every trained model. Covers minigrid's Fetch / Unlock / UnlockPickup missions and the paper's phrasing
-# ("open the door and pick up the yellow box").
+#: ONE vocabulary for all tasks (appendix C: "a shared vocabulary"). Append only, never reorder: ids are part of
+#: every trained model. Covers minigrid's Fetch / Unlock / UnlockPickup missions and the paper's phrasing
+#: ("open the door and pick up the yellow box").
 MISSION_VOCAB: tuple[str, ...] = (
     PAD_TOKEN,
     # FetchEnv syntax: "get a", "go get a", "fetch a", "go fetch a", "you must fetch a"

@@ -224,6 +224,7 @@ class Method:
         return phase.entry
 
 
+#: every method an experiment can run, by its name on the command line (``--methods``)
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
@@ -397,6 +398,7 @@ def _antmaze() -> Experiment:
     )
 
 
+#: every experiment of the paper, by its name on the command line (``sb3-primitives reproduce NAME``)
 EXPERIMENTS: dict[str, Experiment] = {
     e.name: e for e in (_four_rooms(), _bandits(), _retrain(), _copy_combine(), _zero_shot(), _antmaze())
 }

@@ -10,7 +10,7 @@ Per step ``t`` and env, besides SB3's fields (``values`` holds ``Q_Omega(s_t, o_
 - ``termination_advantages``: ``Q_Omega(s_t, o_{t-1}) - V_Omega(s_t) + xi + c`` (Bacon et al. 2017, sec. 4, with the
   regularizer ``xi`` and the deliberation cost ``c`` of Harb et al. 2018),
 - ``next_values``: the value the step bootstraps from (the algorithm's ``option_value`` choice), set one step later,
-- after :meth:`compute_returns_and_advantage`: ``advantages`` (GAE of the intra-option policies) and
+- after ``compute_returns_and_advantage``: ``advantages`` (GAE of the intra-option policies) and
   ``option_advantages`` (the policy over options' advantage, the algorithm's ``option_advantage`` choice).
 """
 
