@@ -425,6 +425,18 @@ def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
 MAX_GOAL_BARS = 12
 
 
+def _missions(goals: np.ndarray) -> list[str] | None:
+    """:return: the goals as MiniGrid missions (word ids of the shared vocabulary, 0 the padding), or None if they are not."""
+    if goals.shape[1] <= 3 or not np.allclose(goals, np.round(goals)) or (goals < 0).any():
+        return None
+    from sb3_primitives.envs.minigrid import MISSION_VOCAB  # minigrid is a dependency; imported only for these goals
+
+    ids = np.round(goals).astype(np.int64)
+    if ids.max() >= len(MISSION_VOCAB) or not ids.any(axis=1).all():
+        return None
+    return [" ".join(MISSION_VOCAB[i] for i in row if i != 0) for row in ids]
+
+
 def _goal_label(goal: np.ndarray, index: int) -> str:
     """A goal's tick label: its value when short and integer (a Four-rooms cell ``(11, 7)``), else ``goal <index>``."""
     if goal.size <= 3 and np.allclose(goal, np.round(goal)):
@@ -433,21 +445,36 @@ def _goal_label(goal: np.ndarray, index: int) -> str:
 
 
 def _goals_bars(ax: Any, goals: np.ndarray, chosen: np.ndarray, colors: np.ndarray) -> None:
-    """The goals panel with few distinct goals: per goal, the share of its steps each primitive acted (stacked)."""
+    """
+    The goals panel with few distinct goals: per goal, the share of its steps each primitive acted (stacked); a bar
+    per cell (Four-rooms), or a horizontal bar per mission (MiniGrid, its words as the label).
+    """
     distinct, inverse = np.unique(goals.reshape(len(goals), -1), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
     k = len(colors)
     shares = np.stack([np.bincount(chosen[inverse == g], minlength=k) / (inverse == g).sum() for g in range(len(distinct))])
     x = np.arange(len(distinct))
     bottom = np.zeros(len(distinct))
+    missions = _missions(distinct)
     for i in range(k):
-        ax.bar(x, shares[:, i], bottom=bottom, color=colors[i], width=0.7)
+        if missions is None:
+            ax.bar(x, shares[:, i], bottom=bottom, color=colors[i], width=0.7)
+        else:
+            ax.barh(x, shares[:, i], left=bottom, color=colors[i], height=0.7)
         bottom += shares[:, i]
-    ax.set_xticks(x, [_goal_label(g, j) for j, g in enumerate(distinct)], fontsize="small", rotation=45 if len(x) > 4 else 0)
-    ax.set_ylim(0, 1)
-    ax.set_xlabel("goal (row, col)" if distinct.shape[1] == 2 else "goal")
-    ax.set_ylabel("share of the goal's steps")
-    ax.set_title(f"acting primitive per goal ({len(distinct)} goals)", fontsize="medium")
+    if missions is None:
+        labels = [_goal_label(g, j) for j, g in enumerate(distinct)]
+        ax.set_xticks(x, labels, fontsize="small", rotation=45 if len(x) > 4 else 0)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("goal (row, col)" if distinct.shape[1] == 2 else "goal")
+        ax.set_ylabel("share of the goal's steps")
+        ax.set_title(f"acting primitive per goal ({len(distinct)} goals)", fontsize="medium")
+    else:
+        ax.set_yticks(x, missions, fontsize="x-small")
+        ax.invert_yaxis()
+        ax.set_xlim(0, 1)
+        ax.set_xlabel("share of the mission's steps", fontsize="small")
+        ax.set_title(f"acting primitive per mission ({len(distinct)})", fontsize="medium")
 
 
 def plot_embedding(
@@ -465,10 +492,11 @@ def plot_embedding(
 
     Actions: the actions themselves for continuous action spaces; for discrete ones the acting primitive's action
     probabilities (a discrete action alone embeds to a handful of points). Goals: with at most
-    :data:`MAX_GOAL_BARS` distinct goals (Four-rooms' 2 to 8 cells) an embedding would be that many dots, so the
-    panel shows instead, per goal, the share of its steps each primitive acted; with more (MiniGrid's missions) an
-    embedding like the others. Kinds the record lacks (no goals) are skipped. The axes say the share of the
-    variance each principal component holds (PCA); the title says which episodes the figure uses.
+    :data:`MAX_GOAL_BARS` distinct goals (Four-rooms' 2 to 8 cells, a few MiniGrid missions) an embedding would be
+    that many dots, so the panel shows instead, per goal, the share of its steps each primitive acted (MiniGrid's
+    missions by their words); with more an embedding like the others. Kinds the record lacks (no goals) are skipped.
+    The axes say the share of the variance each principal component holds (PCA); the title says which episodes the
+    figure uses.
 
     :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` or its ``.npz``
     :param path: PNG to write

@@ -330,6 +330,16 @@ def test_embedding_labels_its_axes_and_shows_few_goals_as_bars(logs, tmp_path, f
     first = np.all(evaluation.goals == goals[0], axis=1)
     np.testing.assert_allclose(heights[:, 0], np.bincount(evaluation.chosen[first], minlength=K) / first.sum())
     assert f"{len(evaluation.episode_returns)} evaluation episodes" in figures[-1].get_suptitle()
+    # MiniGrid's goals are its missions' word ids: a bar per mission, labelled with its words
+    from sb3_primitives.envs.minigrid import MISSION_VOCAB
+
+    words = [["go", "fetch", "a", "yellow", "box"], ["get", "a", "green", "key"]]
+    ids = np.array([[MISSION_VOCAB.index(w) for w in m] + [0] * (8 - len(m)) for m in words], dtype=np.float32)
+    missions = ids[np.arange(len(evaluation.chosen)) % 2]
+    plot_embedding(dataclasses.replace(evaluation, goals=missions), str(tmp_path / "emb3.png"), kinds=["goals"])
+    (ax,) = figures[-1].axes
+    assert ax.get_title() == "acting primitive per mission (2)"
+    assert sorted(t.get_text() for t in ax.get_yticklabels()) == ["get a green key", "go fetch a yellow box"]
     many = np.random.default_rng(0).normal(size=(len(evaluation.chosen), 3))
     plot_embedding(dataclasses.replace(evaluation, goals=many), str(tmp_path / "emb2.png"), kinds=["goals"])
     (ax,) = figures[-1].axes
