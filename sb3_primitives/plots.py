@@ -12,15 +12,15 @@ function                                 shows                                  
 :func:`plot_embedding`                   2-D embedding (PCA; t-SNE with scikit-learn) of states, goals   fig. 6
                                          and actions, coloured by the acting primitive
 :func:`plot_learning_curves`             success rate (or return) vs frames, mean and 95% band over      figs. 2-5
-                                         seeds, one curve per method
+                                         seeds (none with one seed), one curve per method
 =======================================  ==============================================================  ==============
 
 This module only draws. Its inputs are read and summarised elsewhere: the usage records of
 :class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
-:func:`~sb3_primitives.usage.evaluate  _usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
-the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. The data
-functions that used to live here (``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``,
-``spatial_usage``, ``task_boundaries``, ``usage_per_task``) are re-exported, so their old import path keeps working.
+:func:`~sb3_primitives.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
+the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. Those
+modules' ``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``, ``spatial_usage``,
+``task_boundaries`` and ``usage_per_task`` can also be imported from here (their import path before 0.2).
 
 Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for, from any run
 folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo train``: ``<log folder>/<algo>/<env>_<N>/``; a plain
@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
@@ -43,6 +44,9 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import LinearSegmentedColormap, Normalize
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from sb3_primitives.checks import check_choice, check_int
@@ -73,6 +77,10 @@ def primitive_colors(n_primitives: int) -> list[tuple[float, float, float]]:
     cmap = plt.get_cmap("tab10" if n_primitives <= 10 else "tab20")
     rgba = [cmap(i % cmap.N) for i in range(n_primitives)]
     return [(float(r), float(g), float(b)) for r, g, b, _ in rgba]
+
+
+#: which steps the usage records of each phase count, for the titles
+_PHASE_TEXT = {"train": "training rollouts", "eval": "evaluation episodes"}
 
 
 def _save(fig: plt.Figure, path: str, dpi: int) -> str:
@@ -137,7 +145,7 @@ def plot_usage_over_training(
         )
     ax.set_xlim(x_min, x_max)
     ax.set_xlabel("frames")
-    ax.set_title(f"primitive {key.replace('_', ' ')} over training ({phase})")
+    ax.set_title(f"primitive {key.replace('_', ' ')} over training ({_PHASE_TEXT.get(phase, phase)})", fontsize="medium")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
@@ -167,7 +175,8 @@ def _one_record(
         ax.set_ylim(0, 1)
         ax.set_ylabel("share of steps acted" if key == "usage" else r"mean $\alpha_k$")
         ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
-    ax.set_title(f"primitive {key.replace('_', ' ')} ({phase}): one record, at {step:.0f} frames", fontsize="medium")
+    what = f"primitive {key.replace('_', ' ')} ({_PHASE_TEXT.get(phase, phase)})"
+    ax.set_title(f"{what}: one record, at {step:.0f} frames", fontsize="medium")
     fig.tight_layout()
     return _save(fig, path, dpi)
 
@@ -207,7 +216,7 @@ def plot_usage_per_task(
     ax.set_ylabel({"usage": "share of steps acted", "alpha": r"mean $\alpha_k$", "info_cost": "mean $L_k$"}[key])
     if key != "info_cost":
         ax.set_ylim(0, 1)
-    ax.set_title(f"primitive {key.replace('_', ' ')} per task ({phase})")
+    ax.set_title(f"primitive {key.replace('_', ' ')} per task ({_PHASE_TEXT.get(phase, phase)})", fontsize="medium")
     ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
@@ -265,6 +274,7 @@ def plot_information_over_training(
     ax_cost.set_xlabel("frames")
     ax_cost.set_ylabel("mean information cost $L_k$ (nats)")
     ax_cost.set_title("information cost per primitive")
+    ax_cost.ticklabel_format(axis="y", useOffset=False)  # an offset label ("+2.501") would sit on the title
     ax_cost.legend(fontsize="small")
     ax_entropy.plot(frames, entropy, color="black")
     ax_entropy.axhline(np.log(k), color="grey", linestyle="--", linewidth=1, label=r"$\log K$ (uniform $\alpha$)")
@@ -278,6 +288,35 @@ def plot_information_over_training(
 
 
 # --- where each primitive acts --------------------------------------------------------------------------------
+#: the spatial map's floor: the lightest a visited cell gets (a tie of all primitives), as a fraction of full colour
+_MIN_STRENGTH = 0.4
+_WALL_GREY = 0.25
+
+
+def episodes_text(evaluation: UsageEvaluation) -> str:
+    """:return: which episodes an evaluation holds, for a figure's title (``"5 evaluation episodes, 802 steps"``)."""
+    n = len(evaluation.episode_returns)
+    return f"{n} evaluation episode{'s' if n != 1 else ''}, {len(evaluation.chosen)} steps"
+
+
+def grid_goals(evaluation: UsageEvaluation, shape: tuple[int, int]) -> np.ndarray | None:
+    """
+    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation`
+    :param shape: The grid's ``(rows, cols)``
+    :return: The distinct goal cells ``(G, 2)`` as ``(row, col)`` when the goals are grid cells (Four-rooms'
+        ``info["goal"]``), else None (no goals, or goals of another kind: MiniGrid's mission tokens)
+    """
+    goals = evaluation.goals
+    if goals is None or goals.ndim != 2 or goals.shape[1] != 2 or len(goals) == 0:
+        return None
+    if not np.allclose(goals, np.round(goals)):
+        return None
+    cells = np.unique(np.round(goals).astype(np.int64), axis=0)
+    if (cells < 0).any() or (cells[:, 0] >= shape[0]).any() or (cells[:, 1] >= shape[1]).any():
+        return None
+    return cells
+
+
 def plot_spatial_usage(
     evaluation: UsageEvaluation | str,
     path: str,
@@ -285,15 +324,18 @@ def plot_spatial_usage(
     dpi: int = 100,
 ) -> str:
     """
-    Map of the grid, each visited cell coloured by the primitive that acted most often there, faded by that
-    primitive's share of the cell's steps; walls dark grey, unvisited cells white (the "spatial decomposition").
+    Map of the grid, each visited cell coloured by the primitive that acted most often there, faded towards white by
+    that primitive's share of the cell's steps (full colour: it acted at every step there; palest: a tie of all K, a
+    share of 1/K), as the colour bar says; walls dark grey, unvisited cells white, goal cells (Four-rooms) marked
+    with a star (the "spatial decomposition"). The title says which episodes it counts.
 
     :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` with positions (MiniGrid, Four-rooms)
     :param path: PNG to write
-    :param figsize: Figure size (inches); default: 3.5 inches high, as wide as the grid needs plus the legend
+    :param figsize: Figure size (inches); default: 4 inches high, as wide as the grid needs plus the legend
     :param dpi: Dots per inch
     :return: ``path``
     """
+    evaluation = load_evaluation(evaluation)
     counts, walls = spatial_usage(evaluation)
     k = counts.shape[-1]
     colors = np.array(primitive_colors(k))
@@ -301,22 +343,59 @@ def plot_spatial_usage(
     majority = counts.argmax(-1)
     share = np.divide(counts.max(-1), visits, out=np.zeros_like(visits), where=visits > 0)
     # fade towards white by the majority's share: 1/K (a tie of all) -> pale, 1 -> full colour
-    strength = np.clip((share - 1.0 / k) / (1.0 - 1.0 / k), 0, 1) * 0.6 + 0.4 if k > 1 else np.ones_like(share)
+    if k > 1:
+        strength = np.clip((share - 1.0 / k) / (1.0 - 1.0 / k), 0, 1) * (1 - _MIN_STRENGTH) + _MIN_STRENGTH
+    else:
+        strength = np.ones_like(share)
     image = np.ones((*visits.shape, 3))
     visited = visits > 0
     image[visited] = 1.0 - strength[visited, None] * (1.0 - colors[majority[visited]])
-    image[walls] = 0.25
+    image[walls] = _WALL_GREY
     if figsize is None:
-        figsize = (round(1.6 + 3.0 * visits.shape[1] / visits.shape[0], 1), 3.5)
+        figsize = (round(1.8 + 3.0 * visits.shape[1] / visits.shape[0], 1), 4.0)
     fig, ax = plt.subplots(figsize=figsize)
     ax.imshow(image, interpolation="nearest")
     ax.set_xticks([])
     ax.set_yticks([])
-    ax.set_title("acting primitive per cell")
-    handles = [Patch(color=colors[i], label=f"primitive {i}") for i in range(k)]
+    ax.set_title(f"acting primitive per cell\n({episodes_text(evaluation)})", fontsize="medium")
+    handles: list[Any] = [Patch(color=colors[i], label=f"primitive {i}") for i in range(k)]
+    handles += [
+        Patch(facecolor=(_WALL_GREY,) * 3, label="wall"),
+        Patch(facecolor="white", edgecolor="lightgrey", label="not visited"),
+    ]
+    goals = grid_goals(evaluation, visits.shape)
+    if goals is not None:
+        ax.scatter(goals[:, 1], goals[:, 0], marker="*", s=90, c="gold", edgecolors="black", linewidths=0.8, zorder=3)
+        handles.append(
+            Line2D(
+                [], [], marker="*", linestyle="", markersize=10, markerfacecolor="gold", markeredgecolor="black", label="goal"
+            )
+        )
+    if k > 1:  # what pale means: the majority primitive's share of the cell's steps, in grey
+        low = 1.0 - _MIN_STRENGTH * (1.0 - 0.3)
+        cmap = LinearSegmentedColormap.from_list("share", [(low,) * 3, (0.3,) * 3])
+        bar = fig.colorbar(
+            ScalarMappable(Normalize(1.0 / k, 1.0), cmap), ax=ax, orientation="horizontal", fraction=0.05, pad=0.03, aspect=30
+        )
+        bar.set_ticks([1.0 / k, 1.0], labels=[f"1/{k} (a tie)", "1"])
+        bar.set_label("shade: the acting primitive's share of the cell's steps", fontsize="small")
+        bar.ax.tick_params(labelsize="small")
     ax.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
     fig.tight_layout()
     return _save(fig, path, dpi)
+
+
+def _pca(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:return: the first two principal components of ``x`` ``(N, 2)`` and the share of the variance of each ``(2,)``."""
+    centred = x - x.mean(0)
+    u, s, _ = np.linalg.svd(centred, full_matrices=False)
+    coords = u[:, :2] * s[:2]
+    total = float((s**2).sum())
+    ratios = (s[:2] ** 2) / total if total > 0 else np.zeros(min(2, len(s)))
+    if coords.shape[1] < 2:
+        coords = np.concatenate([coords, np.zeros((coords.shape[0], 2 - coords.shape[1]))], axis=1)
+        ratios = np.concatenate([ratios, np.zeros(2 - len(ratios))])
+    return coords, ratios
 
 
 def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
@@ -339,12 +418,63 @@ def embed_2d(x: np.ndarray, method: str = "pca", seed: int = 0) -> np.ndarray:
             raise ImportError("method='tsne' needs scikit-learn (pip install scikit-learn); method='pca' does not") from error
         perplexity = float(min(30.0, max(1.0, (x.shape[0] - 1) / 3)))
         return TSNE(n_components=2, perplexity=perplexity, random_state=seed, init="pca").fit_transform(x)
-    centred = x - x.mean(0)
-    u, s, _ = np.linalg.svd(centred, full_matrices=False)
-    coords = u[:, :2] * s[:2]
-    if coords.shape[1] < 2:
-        coords = np.concatenate([coords, np.zeros((coords.shape[0], 2 - coords.shape[1]))], axis=1)
-    return coords
+    return _pca(x)[0]
+
+
+#: the goals panel of :func:`plot_embedding` is bars of usage per goal when there are at most this many distinct goals
+MAX_GOAL_BARS = 12
+
+
+def _missions(goals: np.ndarray) -> list[str] | None:
+    """:return: the goals as MiniGrid missions (word ids of the shared vocabulary, 0 the padding), or None if they are not."""
+    if goals.shape[1] <= 3 or not np.allclose(goals, np.round(goals)) or (goals < 0).any():
+        return None
+    from sb3_primitives.envs.minigrid import MISSION_VOCAB  # minigrid is a dependency; imported only for these goals
+
+    ids = np.round(goals).astype(np.int64)
+    if ids.max() >= len(MISSION_VOCAB) or not ids.any(axis=1).all():
+        return None
+    return [" ".join(MISSION_VOCAB[i] for i in row if i != 0) for row in ids]
+
+
+def _goal_label(goal: np.ndarray, index: int) -> str:
+    """A goal's tick label: its value when short and integer (a Four-rooms cell ``(11, 7)``), else ``goal <index>``."""
+    if goal.size <= 3 and np.allclose(goal, np.round(goal)):
+        return "(" + ", ".join(str(int(v)) for v in np.round(goal)) + ")"
+    return f"goal {index}"
+
+
+def _goals_bars(ax: Any, goals: np.ndarray, chosen: np.ndarray, colors: np.ndarray) -> None:
+    """
+    The goals panel with few distinct goals: per goal, the share of its steps each primitive acted (stacked); a bar
+    per cell (Four-rooms), or a horizontal bar per mission (MiniGrid, its words as the label).
+    """
+    distinct, inverse = np.unique(goals.reshape(len(goals), -1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    k = len(colors)
+    shares = np.stack([np.bincount(chosen[inverse == g], minlength=k) / (inverse == g).sum() for g in range(len(distinct))])
+    x = np.arange(len(distinct))
+    bottom = np.zeros(len(distinct))
+    missions = _missions(distinct)
+    for i in range(k):
+        if missions is None:
+            ax.bar(x, shares[:, i], bottom=bottom, color=colors[i], width=0.7)
+        else:
+            ax.barh(x, shares[:, i], left=bottom, color=colors[i], height=0.7)
+        bottom += shares[:, i]
+    if missions is None:
+        labels = [_goal_label(g, j) for j, g in enumerate(distinct)]
+        ax.set_xticks(x, labels, fontsize="small", rotation=45 if len(x) > 4 else 0)
+        ax.set_ylim(0, 1)
+        ax.set_xlabel("goal (row, col)" if distinct.shape[1] == 2 else "goal")
+        ax.set_ylabel("share of the goal's steps")
+        ax.set_title(f"acting primitive per goal ({len(distinct)} goals)", fontsize="medium")
+    else:
+        ax.set_yticks(x, missions, fontsize="x-small")
+        ax.invert_yaxis()
+        ax.set_xlim(0, 1)
+        ax.set_xlabel("share of the mission's steps", fontsize="small")
+        ax.set_title(f"acting primitive per mission ({len(distinct)})", fontsize="medium")
 
 
 def plot_embedding(
@@ -361,16 +491,20 @@ def plot_embedding(
     2-D embeddings of the states, goals and actions of evaluation steps, coloured by the acting primitive (fig. 6).
 
     Actions: the actions themselves for continuous action spaces; for discrete ones the acting primitive's action
-    probabilities (a discrete action alone embeds to a handful of points). Kinds the record lacks (no goals) are
-    skipped.
+    probabilities (a discrete action alone embeds to a handful of points). Goals: with at most
+    :data:`MAX_GOAL_BARS` distinct goals (Four-rooms' 2 to 8 cells, a few MiniGrid missions) an embedding would be
+    that many dots, so the panel shows instead, per goal, the share of its steps each primitive acted (MiniGrid's
+    missions by their words); with more an embedding like the others. Kinds the record lacks (no goals) are skipped.
+    The axes say the share of the variance each principal component holds (PCA); the title says which episodes the
+    figure uses.
 
     :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` or its ``.npz``
     :param path: PNG to write
     :param kinds: Any of ``"states"``, ``"goals"``, ``"actions"``, one panel each
     :param method: ``"pca"`` or ``"tsne"`` (scikit-learn)
-    :param max_points: Subsample to at most this many steps (uniformly at random)
+    :param max_points: Subsample to at most this many steps (uniformly at random; the goal bars count every step)
     :param seed: Random seed of the subsampling and of t-SNE
-    :param figsize: Figure size (inches); default ``(3.2 * panels + 1.4, 3.2)``
+    :param figsize: Figure size (inches); default ``(3.2 * panels + 1.4, 3.4)``
     :param dpi: Dots per inch
     :return: ``path``
     """
@@ -395,16 +529,29 @@ def plot_embedding(
     index = rng.permutation(n)[:max_points]  # random order: no primitive is systematically drawn on top
     colors = np.array(primitive_colors(evaluation.n_primitives))
     if figsize is None:
-        figsize = (3.2 * len(panels) + 1.4, 3.2)
+        figsize = (3.2 * len(panels) + 1.4, 3.4)
     fig, axes = plt.subplots(1, len(panels), figsize=figsize, squeeze=False)
     for ax, kind in zip(axes[0], panels, strict=True):
-        coords = embed_2d(np.asarray(data[kind])[index].reshape(len(index), -1), method, seed)
+        values = np.asarray(data[kind])
+        if kind == "goals" and len(np.unique(values.reshape(n, -1), axis=0)) <= MAX_GOAL_BARS:
+            _goals_bars(ax, values, evaluation.chosen, colors)
+            continue
+        points = values[index].reshape(len(index), -1).astype(np.float64)
+        if method == "pca":
+            coords, ratios = _pca(points)
+            ax.set_xlabel(f"PC 1 ({ratios[0]:.0%} of the variance)", fontsize="small")
+            ax.set_ylabel(f"PC 2 ({ratios[1]:.0%})", fontsize="small")
+        else:
+            coords = embed_2d(points, method, seed)
+            ax.set_xlabel("t-SNE 1", fontsize="small")
+            ax.set_ylabel("t-SNE 2", fontsize="small")
         ax.scatter(coords[:, 0], coords[:, 1], c=colors[evaluation.chosen[index]], s=8, alpha=0.6, linewidths=0)
-        ax.set_title(f"{kind} ({method.upper()})" if method == "pca" else f"{kind} (t-SNE)")
+        ax.set_title(f"{kind} ({'PCA' if method == 'pca' else 't-SNE'})", fontsize="medium")
         ax.set_xticks([])
         ax.set_yticks([])
     handles = [Patch(color=colors[i], label=f"primitive {i}") for i in range(evaluation.n_primitives)]
     axes[0][-1].legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    fig.suptitle(f"coloured by the acting primitive: {episodes_text(evaluation)}", fontsize="medium")
     fig.tight_layout()
     return _save(fig, path, dpi)
 
@@ -422,7 +569,10 @@ def plot_learning_curves(
     dpi: int = 100,
 ) -> str:
     """
-    Learning curves of several methods, mean over seeds with a 95% band (figs. 2-5).
+    Learning curves of several methods: the mean over seeds, with a 95% band where a method has two seeds or more
+    (figs. 2-5). The title says which episodes the curves count (evaluation episodes, or the training rollouts
+    themselves when the runs have no evaluation: ``rollout/success_rate``, monitor files), a note under the axes
+    names the source (:func:`~sb3_primitives.logs.curve_source`).
 
     :param root: Folder laid out as ``ROOT/<method>/<seed>/`` (see the module docstring)
     :param path: PNG to write
@@ -438,18 +588,36 @@ def plot_learning_curves(
     curves = learning_curves(root, metric, source, methods, n_points, window)
     fig, ax = plt.subplots(figsize=figsize)
     cmap = plt.get_cmap("tab10")
+    banded = False
     for i, (method, c) in enumerate(curves.items()):
         color = cmap(i % 10)
         n_seeds = int(c["n_seeds"])
-        ax.plot(c["frames"], c["mean"], color=color, label=f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''})")
-        ax.fill_between(c["frames"], c["low"], c["high"], color=color, alpha=0.25, linewidth=0)
+        label = f"{method} ({n_seeds} seed{'s' if n_seeds > 1 else ''})"
+        ax.plot(c["frames"], c["mean"], color=color, label=label)
+        if n_seeds >= 2:  # one seed has no band (its mean is the run itself)
+            ax.fill_between(c["frames"], c["low"], c["high"], color=color, alpha=0.25, linewidth=0)
+            banded = True
     ax.set_xlabel("frames")
     ax.set_ylabel("success rate" if metric == "success" else "episode return")
     if metric == "success":
         ax.set_ylim(-0.02, 1.02)
-    ax.set_title("learning curves (mean, 95% band over seeds)")
+    episodes = " and ".join(dict.fromkeys(part for c in curves.values() for part in str(c["episodes"]).split(" and ")))
+    what = "success rate" if metric == "success" else "episode return"
+    single = any(int(c["n_seeds"]) == 1 for c in curves.values())
+    if banded:
+        statistic = "mean over seeds, 95% band" + (" where 2 seeds or more" if single else "")
+    else:
+        statistic = "one seed, no band" if len(curves) == 1 else "one seed each, no band"
+    ax.set_title(f"{what} of {episodes}\n({statistic})", fontsize="medium")
     ax.legend(fontsize="small")
+    notes = ["source: " + "; ".join(dict.fromkeys(str(c["source"]) for c in curves.values()))]
+    if "training" in episodes:
+        notes.append("training rollouts: the first points average the few episodes finished by then (the shortest)")
+    note = "\n".join(textwrap.fill(n, width=int(figsize[0] * 17)) for n in notes)
+    text = fig.text(0.01, 0.01, note, fontsize=6, color="dimgrey", va="bottom", ha="left")
     fig.tight_layout()
+    bottom = text.get_window_extent(renderer=fig.canvas.get_renderer()).height / fig.bbox.height  # type: ignore[attr-defined]
+    fig.tight_layout(rect=(0, bottom + 0.01, 1, 1))
     return _save(fig, path, dpi)
 
 

@@ -279,6 +279,100 @@ def test_eval_progress_bar(capsys, monkeypatch, saved_models):
         assert capsys.readouterr().err == ""
 
 
+def test_eval_says_which_episodes_its_usage_counts(tmp_path, capsys, saved_models):
+    """eval's usage is over its own episodes; beside a run's usage_eval.npz it says `plot` counts those instead."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_primitives.usage import evaluate_usage
+
+    shutil.copy(saved_models / "primitives.zip", tmp_path / "model.zip")
+    argv = ["eval", "--env", FR, "--model", str(tmp_path / "model.zip"), "--episodes", "2", "--n-envs", "1", "--one-mode",
+            "--num-threads", "1"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "primitive usage (share of the steps of these 2 episodes): 0: " in out and "usage_eval.npz" not in out
+    env = make_vec_env(FR, n_envs=1, seed=0, env_kwargs=dict(max_steps=20))
+    evaluate_usage(PPO.load(tmp_path / "model.zip", device="cpu"), env, 3).save(str(tmp_path / "usage_eval.npz"))
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    expected = "(the usage figures of `sb3-primitives plot` count the 3 episodes of the run's last evaluation during training"
+    assert expected in out and str(tmp_path / "usage_eval.npz") in out
+
+
+def test_eval_writes_its_results_beside_the_model(tmp_path, capsys, saved_models, monkeypatch):
+    """<model>_eval.json beside the model, the --json object, written atomically (no temporary file left); none with
+    --no-save; a folder that cannot be written is a warning, the results still on stdout."""
+    shutil.copy(saved_models / "primitives.zip", tmp_path / "model.zip")
+    argv = ["eval", "--env", FR, "--model", str(tmp_path / "model.zip"), "--episodes", "2", "--n-envs", "1", "--one-mode",
+            "--json"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    saved = tmp_path / "model_eval.json"
+    assert f"results: {saved}" in out
+    assert json.loads(saved.read_text()) == last_json(out)
+    assert last_json(out)["n_episodes"] == 2 and last_json(out)["seed"] == 0 and last_json(out)["n_envs"] == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip", "model_eval.json"]
+    saved.unlink()
+    assert main([*argv, "--no-save"]) == 0
+    assert "results:" not in capsys.readouterr().out and not saved.exists()
+
+    def refuse(src, dst):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(os, "replace", refuse)
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert f"sb3-primitives eval: warning: cannot write {saved}" in captured.err and last_json(captured.out)["n_episodes"] == 2
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["model.zip"]  # the temporary file is removed
+
+
+def test_eval_default_episodes_and_the_papers_500():
+    """50 episodes per mode by default (both modes of a barely trained Pickup model in 44 s: about a minute), the
+    paper's 500 with --paper; one torch thread unless asked."""
+    from sb3_primitives.cli import build_parser
+
+    parser = build_parser()
+    base = ["eval", "--env", FR, "--model", "m.zip"]
+    args = parser.parse_args(base)
+    assert args.episodes == 50 and args.num_threads == 1 and args.save
+    assert parser.parse_args([*base, "--paper"]).episodes == 500
+    assert parser.parse_args([*base, "--episodes", "7"]).episodes == 7
+    assert main([*base, "--paper", "--episodes", "7"]) == 2  # one or the other
+
+
+def test_record_a_video_as_rl_zoo3_finds_and_names_it(tmp_path, capsys, saved_models):
+    """record (alias enjoy): -f LOG --algo A (latest run, or --exp-id), --load-best / --load-last-checkpoint, or
+    --model; one annotated frame per step, at most -n, in <run>/videos/<final-model|best-model|checkpoint-N>-<algo>-<env>."""
+    import imageio.v3 as iio
+
+    logs = tmp_path / "logs"
+    for n in (1, 2):
+        run = run_folder(logs, "primitives_ppo", FR, n)
+        run.mkdir(parents=True)
+        for name in (f"{FR}.zip", "best_model.zip", "rl_model_64_steps.zip", "rl_model_128_steps.zip"):
+            shutil.copy(saved_models / "primitives.zip", run / name)
+    common = ["--env", FR, "-n", "6", "--format", "gif"]
+    assert main(["record", *common, "-f", str(logs), "--algo", "primitives_ppo"]) == 0
+    out = capsys.readouterr().out
+    video = run_folder(logs, "primitives_ppo", FR, 2) / "videos" / f"final-model-primitives_ppo-{FR}.gif"
+    assert f"wrote {video}: 6 frames (-n 6 reached), 1 episode" in out and "acting primitive's share" in out
+    assert iio.imread(video, index=None).shape[0] == 6
+    assert main(["enjoy", *common, "-f", str(logs), "--algo", "primitives_ppo", "--exp-id", "1", "--load-best"]) == 0
+    assert (run_folder(logs, "primitives_ppo", FR, 1) / "videos" / f"best-model-primitives_ppo-{FR}.gif").is_file()
+    run = run_folder(logs, "primitives_ppo", FR, 1)
+    assert main(["record", *common, "--model", str(run), "--load-last-checkpoint", "-o", str(tmp_path / "v")]) == 0
+    assert (tmp_path / "v" / f"checkpoint-128-primitives_ppo-{FR}.gif").is_file()
+    capsys.readouterr()
+    for argv, message in (
+        (["--model", str(saved_models / "flat.zip"), "--env", "CartPole-v1"], "has no primitives to show"),
+        (["-f", str(logs)], "-f LOG_FOLDER needs --algo"),
+        (["-f", str(tmp_path / "none"), "--algo", "primitives_ppo"], "no run of primitives_ppo on"),
+        (["--model", str(run), "--load-checkpoint", "7"], "rl_model_7_steps.zip' not found"),
+        ([], "give --model"),
+    ):
+        check_error(capsys, ["record", *common, *argv], message)
+
+
 # --- errors: one line on stderr, exit code 2 ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def saved_models(tmp_path_factory):

@@ -1,6 +1,7 @@
 """Every plot writes a non-empty PNG of the expected size from the logs of a real short run; the numbers behind them."""
 
 import argparse
+import dataclasses
 import os
 
 import imageio.v3 as iio
@@ -36,6 +37,15 @@ K = 3
 RUN_KWARGS = dict(n_steps=32, batch_size=64, n_epochs=1, learning_rate=3e-3)
 POLICY_KWARGS = dict(n_primitives=K, latent_dim=4, net_arch=[16])
 ENV_KWARGS = dict(max_steps=20)  # short episodes: many monitor rows in a few hundred steps
+
+
+@pytest.fixture
+def figures(monkeypatch):
+    """The matplotlib figures the plots save (to look at their titles, legends and artists), in order."""
+    saved = []
+    save = sb3_primitives.plots._save
+    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1])
+    return saved
 
 
 def png_shape(path):
@@ -86,11 +96,12 @@ def logs(tmp_path_factory):
     return dict(log_dir=log_dir, evaluation=evaluation, runs=str(runs), model=model)
 
 
-def test_usage_over_training(logs, tmp_path):
+def test_usage_over_training(logs, tmp_path, figures):
     # v0: rollouts ending at 64, 128, 192 frames; v1: 256, 320, 384
     assert task_boundaries(logs["log_dir"]) == [(64.0, "v0"), (224.0, "v1")]
     path = plot_usage_over_training(logs["log_dir"], str(tmp_path / "a.png"), figsize=(6, 3.5), dpi=100)
     assert png_shape(path) == (350, 600, 4)
+    assert figures[-1].axes[0].get_title() == "primitive usage over training (training rollouts)"
     path = plot_usage_over_training(
         logs["log_dir"], str(tmp_path / "b.png"), key="info_cost", task="v1", figsize=(4, 3), dpi=50
     )
@@ -102,18 +113,15 @@ def test_usage_over_training(logs, tmp_path):
 
 
 @pytest.mark.parametrize("key", ["usage", "info_cost"])
-def test_usage_over_training_with_one_record_is_not_empty(tmp_path, monkeypatch, key):
+def test_usage_over_training_with_one_record_is_not_empty(tmp_path, figures, key):
     """A run shorter than the evaluation frequency has one phase='eval' record: a stacked bar, the title saying so
     (a stack plot of one point is empty axes)."""
     record = dict(phase="eval", timesteps=8192, task=None, n_steps=100, n_primitives=3, usage=[0.2, 0.3, 0.5],
                   alpha=[0.3, 0.3, 0.4], info_cost=[0.1, 0.2, 0.3])  # fmt: skip
-    figures = []
-    save = sb3_primitives.plots._save
-    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (figures.append(fig), save(fig, path, dpi))[1])
     path = plot_usage_over_training([record], str(tmp_path / "one.png"), key=key, phase="eval")
     assert png_shape(path) == (350, 600, 4)
     (ax,) = figures[0].axes
-    assert "one record, at 8192 frames" in ax.get_title()
+    assert ax.get_title().endswith("(evaluation episodes): one record, at 8192 frames")
     heights = [patch.get_height() for patch in ax.patches]
     np.testing.assert_allclose(heights, record[key])
 
@@ -158,7 +166,7 @@ def test_embedding(logs, tmp_path):
     path = plot_embedding(logs["evaluation"], str(tmp_path / "emb.png"), figsize=(9, 3), dpi=60)
     assert png_shape(path) == (180, 540, 4)
     path = plot_embedding(logs["evaluation"], str(tmp_path / "emb1.png"), kinds=["actions"], dpi=50)
-    assert png_shape(path) == (160, 230, 4)  # default figsize (3.2 * 1 + 1.4, 3.2)
+    assert png_shape(path) == (170, 230, 4)  # default figsize (3.2 * 1 + 1.4, 3.4)
     with pytest.raises(ValueError, match="kinds must be"):
         plot_embedding(logs["evaluation"], str(tmp_path / "x.png"), kinds=["rewards"])
 
@@ -277,3 +285,83 @@ def test_information_over_training_from_records_and_progress(logs, tmp_path):
     progress.write_text("time/total_timesteps,train/loss\n64,1.0\n")
     with pytest.raises(ValueError, match="no primitives/info_cost_<k>"):
         information_over_training(str(progress))
+
+
+def _legend_texts(ax):
+    return [t.get_text() for t in ax.get_legend().get_texts()]
+
+
+def test_spatial_usage_explains_its_shading_and_marks_the_goals(logs, tmp_path, figures):
+    """The shade has a colour bar (1/K: a tie .. 1), walls / unvisited cells / goals are in the legend, the goal cells
+    (Four-rooms' info["goal"]) are starred, and the title says which episodes are counted."""
+    evaluation = logs["evaluation"]
+    plot_spatial_usage(evaluation, str(tmp_path / "map.png"))
+    fig = figures[-1]
+    ax, bar = fig.axes
+    assert "share of the cell's steps" in bar.get_xlabel()
+    assert [t.get_text() for t in bar.get_xticklabels()] == [f"1/{K} (a tie)", "1"]
+    assert _legend_texts(ax) == [*(f"primitive {i}" for i in range(K)), "wall", "not visited", "goal"]
+    (stars,) = ax.collections
+    goals = np.unique(evaluation.goals.astype(int), axis=0)
+    np.testing.assert_array_equal(stars.get_offsets(), goals[:, ::-1])  # (col, row): x is the column
+    n = len(evaluation.episode_returns)
+    assert f"{n} evaluation episodes, {len(evaluation.chosen)} steps" in ax.get_title()
+    # goals that are not grid cells (MiniGrid's mission tokens), or none: nothing starred, no "goal" entry
+    for goals in (None, np.tile(np.arange(5.0), (len(evaluation.chosen), 1))):
+        plot_spatial_usage(dataclasses.replace(evaluation, goals=goals), str(tmp_path / "map2.png"))
+        ax = figures[-1].axes[0]
+        assert not ax.collections and "goal" not in _legend_texts(ax)
+
+
+def test_embedding_labels_its_axes_and_shows_few_goals_as_bars(logs, tmp_path, figures):
+    """PCA panels name the components and their share of the variance; a handful of distinct goals (Four-rooms) is
+    a bar per goal of the acting primitives' shares, many goals an embedding."""
+    evaluation = logs["evaluation"]
+    plot_embedding(evaluation, str(tmp_path / "emb.png"))
+    states, goals_ax, actions = figures[-1].axes
+    for ax in (states, actions):
+        assert ax.get_xlabel().startswith("PC 1 (") and "of the variance" in ax.get_xlabel()
+        assert ax.get_ylabel().startswith("PC 2 (")
+    goals = np.unique(evaluation.goals.astype(int), axis=0)
+    assert goals_ax.get_title() == f"acting primitive per goal ({len(goals)} goals)"
+    assert [t.get_text() for t in goals_ax.get_xticklabels()] == [f"({r}, {c})" for r, c in goals]
+    heights = np.array([p.get_height() for p in goals_ax.patches]).reshape(K, len(goals))
+    np.testing.assert_allclose(heights.sum(0), 1.0)  # each goal's steps, shared among the primitives
+    first = np.all(evaluation.goals == goals[0], axis=1)
+    np.testing.assert_allclose(heights[:, 0], np.bincount(evaluation.chosen[first], minlength=K) / first.sum())
+    assert f"{len(evaluation.episode_returns)} evaluation episodes" in figures[-1].get_suptitle()
+    # MiniGrid's goals are its missions' word ids: a bar per mission, labelled with its words
+    from sb3_primitives.envs.minigrid import MISSION_VOCAB
+
+    words = [["go", "fetch", "a", "yellow", "box"], ["get", "a", "green", "key"]]
+    ids = np.array([[MISSION_VOCAB.index(w) for w in m] + [0] * (8 - len(m)) for m in words], dtype=np.float32)
+    missions = ids[np.arange(len(evaluation.chosen)) % 2]
+    plot_embedding(dataclasses.replace(evaluation, goals=missions), str(tmp_path / "emb3.png"), kinds=["goals"])
+    (ax,) = figures[-1].axes
+    assert ax.get_title() == "acting primitive per mission (2)"
+    assert sorted(t.get_text() for t in ax.get_yticklabels()) == ["get a green key", "go fetch a yellow box"]
+    many = np.random.default_rng(0).normal(size=(len(evaluation.chosen), 3))
+    plot_embedding(dataclasses.replace(evaluation, goals=many), str(tmp_path / "emb2.png"), kinds=["goals"])
+    (ax,) = figures[-1].axes
+    assert ax.get_title() == "goals (PCA)" and ax.get_xlabel().startswith("PC 1 (")
+
+
+def test_learning_curves_say_which_episodes_and_band_only_with_two_seeds(logs, tmp_path, figures):
+    """Two seeds: a band, the title says so; one seed: no band promised nor drawn; a run without evaluations: the
+    title says the curve is of the training rollouts, and a note names the file and column."""
+    plot_learning_curves(logs["runs"], str(tmp_path / "two.png"))  # evaluations.npz of two seeds per method
+    ax = figures[-1].axes[0]
+    assert ax.get_title() == "success rate of evaluation episodes\n(mean over seeds, 95% band)"
+    assert len(ax.collections) == 2  # a band per method
+    assert "evaluations.npz successes (EvalCallback, 2 episodes per evaluation)" in figures[-1].texts[0].get_text()
+    plot_learning_curves(os.path.join(logs["runs"], "ppo", "0"), str(tmp_path / "one.png"))
+    ax = figures[-1].axes[0]
+    assert ax.get_title() == "success rate of evaluation episodes\n(one seed, no band)" and not ax.collections
+    assert _legend_texts(ax) == ["0 (1 seed)"]
+    run = tmp_path / "rollouts"
+    run.mkdir()
+    (run / "progress.csv").write_text("time/total_timesteps,rollout/success_rate\n128,1.0\n256,0.5\n384,0.25\n")
+    plot_learning_curves(str(run), str(tmp_path / "rollouts.png"))
+    ax, note = figures[-1].axes[0], figures[-1].texts[0].get_text()
+    assert ax.get_title().startswith("success rate of training rollouts")
+    assert "progress.csv rollout/success_rate" in note and "the first points average the few episodes" in note
