@@ -314,8 +314,9 @@ def markdown_table(data: dict[str, Any]) -> str:
                 score += f" ({median('success'):.2f})"
             nmi = ", ".join(f"{key[4:]} {median(key):.2f}" for key in sorted(k for k in group[0] if k.startswith("nmi_")))
             coherence = median("coherence")
+            selection = f"{median('max_alpha'):.2f} | {median('least_used'):.2f}"
             lines.append(
-                f"| {task_name} | {variant} | {len(group)} | {score} | {median('max_alpha'):.2f} | {median('least_used'):.2f} | "
+                f"| {task_name} | {variant} | {len(group)} | {score} | {selection} | "
                 f"{'-' if coherence is None else f'{coherence:.2f}'} | {nmi} |"
             )
     return "\n".join(lines)

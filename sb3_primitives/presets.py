@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
+#: name -> keyword arguments of PrimitivesPPO / PrimitivesA2C (``policy_kwargs`` merged by :func:`preset`)
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": dict(

@@ -80,3 +80,27 @@ def test_end_to_end_and_resume(learning, tmp_path, monkeypatch, capsys):
     learning.main([*args, "--resume"])
     assert "0 runs to do" in capsys.readouterr().out
     assert len(_runs(out)) == 3
+
+
+def test_specialization_benchmark_end_to_end(tmp_path, capsys):
+    """benchmarks/specialization.py: one tiny run per variant kind writes every metric, resumes, and reports."""
+    spec = importlib.util.spec_from_file_location(
+        "benchmarks_specialization", os.path.join(ROOT, "benchmarks", "specialization.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = str(tmp_path / "spec.json")
+    argv = ["--tasks", "twocontext", "--variants", "default", "competition", "--seeds", "0", "--budget", "256", "--out", out]
+    module.main(argv)
+    runs = _runs(out)
+    assert [r["variant"] for r in runs] == ["default", "competition"]
+    for record in runs:
+        assert 0.5 <= record["max_alpha"] <= 1.0 and 0.0 <= record["least_used"] <= 0.5
+        assert 0.0 <= record["nmi_context"] <= 1.0 and record["return"] > 0 and record["n_episodes"] == 20
+        assert sorted(record["usage"], reverse=True) == record["usage"]
+    module.main([*argv, "--resume"])  # nothing left to run
+    assert len(_runs(out)) == 2
+    capsys.readouterr()
+    module.main(["--report", "--markdown", "--out", out])
+    table = capsys.readouterr().out
+    assert "| twocontext | competition | 1 |" in table
