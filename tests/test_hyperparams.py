@@ -57,6 +57,8 @@ def test_entry_builds_model_and_env(algo, env_id):
         if is_primitives:
             assert model.policy.n_primitives == kwargs["policy_kwargs"].get("n_primitives", 4)
             assert model.beta_ind in PAPER_GRID and model.beta_reg in PAPER_GRID
+            if not model.policy.recurrent:  # the encoder the README's benchmarks measure: mu_k = the trunk's output
+                assert model.policy.encoder_mean == "trunk"
         if env_id in MINIGRID_IDS:
             from sb3_primitives.envs import MiniGridFeaturesExtractor
 

@@ -7,7 +7,9 @@
 # max grad norm 0.5; beta_ind and beta_reg each selected from {0.001, 0.005, 0.009} by validation (the chosen value
 # per task is not reported: 0.005, the middle of the grid, is used everywhere; tune with `-optimize`).
 # The paper does not give: n_timesteps (chosen per task below), the number of primitives per task (4 unless
-# said otherwise, as in its figures), the latent size (16), the selection mode (mixture).
+# said otherwise, as in its figures), the latent size, the selection mode (mixture). The latent z_k is the package's
+# default: the trunk's last layer (128 units here, encoder_mean="trunk"), as in the README's benchmarks; 0.5 and earlier
+# set latent_dim=16, which selects the linear mean layer (0.2's layout): add it to policy_kwargs for that.
 #
 # Encoder: the paper feeds observations through a GRU ("observation-rnn", 128 hidden units). SB3's on-policy
 # algorithms have no recurrent rollouts, so each primitive gets an MLP trunk of 128 units instead (net_arch) -- the
@@ -32,7 +34,7 @@ Primitives-Pickup-v0: &minigrid
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128], features_extractor_class=__import__('sb3_primitives.envs').envs.MiniGridFeaturesExtractor)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128], features_extractor_class=__import__('sb3_primitives.envs').envs.MiniGridFeaturesExtractor)"
 
 Primitives-Unlock-v0:
   <<: *minigrid
@@ -57,21 +59,21 @@ Primitives-FourRooms2Goals-v0: &fourrooms
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"  # 2 primitives for 2 goals (paper, sec. 4.2)
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"  # 2 primitives for 2 goals (paper, sec. 4.2)
 
 Primitives-FourRooms4Goals-v0: &fourrooms4
   <<: *fourrooms
   n_timesteps: !!float 2e6
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128])"
 
 Primitives-FourRooms8Goals-v0: &fourrooms8
   <<: *fourrooms
   n_timesteps: !!float 3e6
-  policy_kwargs: "dict(n_primitives=8, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=8, net_arch=[128])"
 
 Primitives-FourRoomsOpposite-v0:  # 2 goals in opposite rooms: a memoryless policy cannot solve it reliably
   <<: *fourrooms
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"
 
 # deprecated ids (aliases of the 2 / 4 / 8-goal tasks, kept for one release)
 Primitives-FourRooms-v0:
@@ -96,7 +98,7 @@ Primitives-MovingBandits-v0:
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"  # 2 primitives, one per point
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"  # 2 primitives, one per point
 
 # --- AntMaze (appendix F), continuous actions. Phase 1: 1 primitive, motion reward, open arena. Phase 2: 4 copies
 # of the phase-1 primitive on the cross maze (the copy is done by the transfer tools; from scratch here).
@@ -114,16 +116,16 @@ Primitives-AntArena-v0: &ant
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=1, latent_dim=16, net_arch=[128], log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=1, net_arch=[128], log_std_init=-1.0)"
 
 Primitives-AntCross3-v0:
   <<: *ant
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128], log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128], log_std_init=-1.0)"
 
 Primitives-AntCross10-v0:
   <<: *ant
   n_timesteps: !!float 1e7
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128], log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128], log_std_init=-1.0)"
 
 # --- quick checks on gymnasium's classic tasks (not in the paper) ---
 CartPole-v1:

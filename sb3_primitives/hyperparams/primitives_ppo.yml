@@ -12,6 +12,8 @@
 # Encoder: the paper's GRU observation encoder (128 hidden units) is replaced by a per-primitive MLP trunk of 128
 # units (net_arch) -- SB3's on-policy rollouts are not recurrent; the documented substitute (see docs/DESIGN.md).
 # MiniGrid uses sb3_primitives.envs.MiniGridFeaturesExtractor (the paper's CNN + GRU mission encoder).
+# The latent z_k is the package's default: the trunk's last layer (encoder_mean="trunk"), as in the README's
+# benchmarks; 0.5 and earlier set latent_dim=16, which selects the linear mean layer (0.2's layout).
 #
 # policy_kwargs is `eval`ed by rl-zoo3 inside rl_zoo3.exp_manager (`nn` is defined there, `sb3_primitives` is not):
 # package classes are written `__import__('sb3_primitives.envs').envs.<Class>` so the string resolves anywhere.
@@ -33,7 +35,7 @@ Primitives-Pickup-v0: &minigrid
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128], features_extractor_class=__import__('sb3_primitives.envs').envs.MiniGridFeaturesExtractor)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128], features_extractor_class=__import__('sb3_primitives.envs').envs.MiniGridFeaturesExtractor)"
 
 Primitives-Unlock-v0:
   <<: *minigrid
@@ -59,21 +61,21 @@ Primitives-FourRooms2Goals-v0: &fourrooms
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"  # 2 primitives for 2 goals (paper, sec. 4.2)
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"  # 2 primitives for 2 goals (paper, sec. 4.2)
 
 Primitives-FourRooms4Goals-v0: &fourrooms4
   <<: *fourrooms
   n_timesteps: !!float 6e5
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[128])"
 
 Primitives-FourRooms8Goals-v0: &fourrooms8
   <<: *fourrooms
   n_timesteps: !!float 1e6
-  policy_kwargs: "dict(n_primitives=8, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=8, net_arch=[128])"
 
 Primitives-FourRoomsOpposite-v0:  # 2 goals in opposite rooms: a memoryless policy cannot solve it reliably
   <<: *fourrooms
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"
 
 # deprecated ids (aliases of the 2 / 4 / 8-goal tasks, kept for one release)
 Primitives-FourRooms-v0:
@@ -100,7 +102,7 @@ Primitives-MovingBandits-v0:
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=2, latent_dim=16, net_arch=[128])"  # 2 primitives, one per point
+  policy_kwargs: "dict(n_primitives=2, net_arch=[128])"  # 2 primitives, one per point
 
 # --- AntMaze (appendix F): not from the paper. Phase 1 (arena) with 1 primitive, phase 2 (cross maze) with 4 ---
 Primitives-AntArena-v0: &ant
@@ -119,16 +121,16 @@ Primitives-AntArena-v0: &ant
   max_grad_norm: 0.5
   beta_ind: 0.005
   beta_reg: 0.005
-  policy_kwargs: "dict(n_primitives=1, latent_dim=16, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=1, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
 
 Primitives-AntCross3-v0:
   <<: *ant
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
 
 Primitives-AntCross10-v0:
   <<: *ant
   n_timesteps: !!float 5e6
-  policy_kwargs: "dict(n_primitives=4, latent_dim=16, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
+  policy_kwargs: "dict(n_primitives=4, net_arch=[256, 256], activation_fn=nn.ReLU, log_std_init=-1.0)"
 
 # --- quick checks on gymnasium's classic tasks (not in the paper) ---
 CartPole-v1:
