@@ -14,3 +14,7 @@ python benchmarks/specialization.py --report --markdown --out benchmarks/results
 # twocontext, fourrooms2 and bandits; their records are in specialization_v0_6_sweeps.json. The variants named
 # unit_* ran with the selection gradient taken at tau = 1 and comp_floor with tau >= 0.01: temporary code changes
 # for those runs (SB3P_GATE_GRAD_UNIT=1, SB3P_TAU_MIN=0.01), not kept in 0.6.
+# Four-rooms at 5x the budget (records in specialization_v0_6_sweeps.json as <variant>_150k)
+nice python benchmarks/specialization.py --tasks fourrooms2 --budget 150000 --seeds 0 1 --out logs/spec_fr_long.json \
+  --variant 'enc_b1_c1={"policy_kwargs": {"n_primitives": 2, "temperature": "auto", "selection_gradient": "encoder"}, "balance_coef": 1.0, "coherence_coef": 1.0}' \
+  --variants auto_balance enc_b1_c1
