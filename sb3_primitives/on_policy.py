@@ -45,16 +45,7 @@ SB3_SOURCE_HASHES = {
     "A2C.train": "298ebd063ccbd989",
     "BasePolicy.predict": "47903eef7db6a63f",
 }
-_LOGGED_TERMS = (
-    "policy_loss",
-    "value_loss",
-    "entropy_loss",
-    "info_ind",
-    "l_reg",
-    "reward_share_cov",
-    "balance_loss",
-    "coherence_loss",
-)
+_LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
 
 
 def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
@@ -417,6 +408,9 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         clip_range, clip_range_vf = self._clip_ranges()
         surrogate = partial(self._policy_loss, clip_range=clip_range)
         coefs = self._loss_coefficients()
+        # the selection's terms are read (and checked) only when they are on
+        logged_terms = _LOGGED_TERMS + ("balance_loss",) * (coefs.balance_coef > 0)
+        logged_terms += ("coherence_loss",) * (coefs.coherence_coef > 0)
 
         terms: dict[str, list[float]] = {}
         clip_fractions = []
@@ -433,7 +427,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 loss = losses["loss"]
 
                 # Logging
-                values = {name: losses[name].item() for name in _LOGGED_TERMS}
+                values = {name: losses[name].item() for name in logged_terms}
                 if not all(math.isfinite(v) for v in values.values()):
                     raise ValueError(f"non-finite loss terms {values}: the update would make every parameter NaN")
                 for name, value in values.items():

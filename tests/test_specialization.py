@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
-import pytest
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
@@ -22,14 +21,6 @@ from sb3_primitives.usage import specialization_statistics
 
 # rl_zoo3 hyperparams/ppo.yml CartPole-v1 (benchmarks/specialization.py TASKS["twocontext"])
 CARTPOLE_PPO = dict(n_steps=32, batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0)
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
 
 
 def _evaluate(model: PPO, n_episodes: int = 8, seed: int = 10_000) -> dict:
