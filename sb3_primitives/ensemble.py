@@ -103,7 +103,9 @@ class StackedExtractor(nn.Module):
     ``n`` instances of a features extractor with stacked parameters, evaluated with ``torch.func.vmap``.
 
     Each instance keeps its own slice of every parameter (so a primitive can be moved between models). An extractor
-    without parameters or buffers (``FlattenExtractor``) is evaluated once and broadcast. An extractor whose operators
+    without parameters or buffers (``FlattenExtractor``) is evaluated once and broadcast. An extractor with a method
+    ``stacked_forward(params, buffers, observations) -> (n, batch, features_dim)`` computes its instances itself from
+    the stacked state, without vmap (the MiniGrid extractor: grouped convolutions, batched matmuls). One whose operators
     have no vmap batching rule (``nn.GRU``, ``nn.LSTM``) falls back, with one warning, to a loop over the instances.
 
     :param make_extractor: Builds one extractor instance
@@ -151,6 +153,9 @@ class StackedExtractor(nn.Module):
         if self.stateless:
             return self.template(obs)  # (batch, features_dim): the same for every instance
         params, buffers = self.stacked_state()
+        stacked_forward = getattr(self.template, "stacked_forward", None)
+        if stacked_forward is not None:  # the extractor batches its n instances itself
+            return stacked_forward(params, buffers, obs)
         if self._use_vmap:
             try:
                 return vmap(self._call_one, in_dims=(0, 0, None), randomness="different")(params, buffers, obs)

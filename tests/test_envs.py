@@ -11,12 +11,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
 from torch.func import functional_call, stack_module_state, vmap
 
 import sb3_primitives.envs as E
+from sb3_primitives.ensemble import StackedExtractor
 from sb3_primitives.envs import (
     FOUR_ROOMS_GOAL_SETS,
     FOUR_ROOMS_GOALS,
@@ -436,6 +438,90 @@ def test_extractor_vmap_over_stacked_copies():
     # per-copy inputs too
     per_copy = {k: v.unsqueeze(0).expand(3, *v.shape).clone() for k, v in pre.items()}
     th.testing.assert_close(vmap(call, in_dims=(0, 0, 0))(params, buffers, per_copy), expected)
+
+
+def _copies_of(stacked: StackedExtractor, space, **kwargs) -> list:
+    params, buffers = stacked.stacked_state()
+    copies = []
+    for i in range(stacked.n):
+        copy_i = MiniGridFeaturesExtractor(space, **kwargs)
+        copy_i.load_state_dict({k: v[i] for k, v in {**params, **buffers}.items()}, strict=False)
+        copies.append(copy_i)
+    return copies
+
+
+def _repeated_missions_batch():
+    env = _make("Primitives-UnlockPickup-v0")
+    obs = [env.reset(seed=s % 3)[0] for s in range(7)]  # 7 rows, repeated missions
+    batch = {k: th.as_tensor(np.stack([o[k] for o in obs])) for k in env.observation_space.spaces}
+    return env.observation_space, preprocess_obs(batch, env.observation_space)
+
+
+@pytest.mark.parametrize("deduplicate", [True, False])
+def test_extractor_stacked_forward_matches_per_copy_encoding(deduplicate):
+    # the ensemble's path (stacked_forward: grouped convolutions, batched GRU, distinct missions once) gives every
+    # copy's per-sample features and gradients
+    space, pre = _repeated_missions_batch()
+    th.manual_seed(0)
+    stacked = StackedExtractor(lambda: MiniGridFeaturesExtractor(space, deduplicate_missions=deduplicate), 3)
+    copies = _copies_of(stacked, space, deduplicate_missions=False)
+    out = stacked(pre)
+    expected = th.stack([c(pre) for c in copies])
+    th.testing.assert_close(out, expected)
+    (out.square() * th.arange(out.shape[1])[None, :, None]).sum().backward()  # rows weighted differently
+    (expected.square() * th.arange(out.shape[1])[None, :, None]).sum().backward()
+    for name in stacked._names:
+        grad = stacked.stacked_params[name.replace(".", "__")].grad
+        th.testing.assert_close(grad, th.stack([dict(c.named_parameters())[name].grad for c in copies]), rtol=1e-4, atol=1e-5)
+    # an empty batch
+    assert stacked({k: v[:0] for k, v in pre.items()}).shape == (3, 0, stacked.features_dim)
+
+
+def test_extractor_deduplicated_missions_same_features_and_gradients():
+    space, pre = _repeated_missions_batch()
+    th.manual_seed(0)
+    fast = MiniGridFeaturesExtractor(space)
+    slow = copy.deepcopy(fast)
+    slow.deduplicate_missions = slow.cache_missions = False
+    tokens, inverse, keys = fast._missions(pre)
+    distinct = len({tuple(row) for row in pre["mission"].tolist()})
+    assert 2 <= distinct < 7 and tokens.shape[0] == distinct and inverse is not None and len(keys) == distinct
+    assert tokens.shape[1] == int((pre["mission"] != 0).sum(1).max())  # the trailing padding is not run
+    th.testing.assert_close(fast(pre), slow(pre))
+    fast(pre).sum().backward()
+    slow(pre).sum().backward()
+    for (name, a), b in zip(fast.named_parameters(), slow.parameters()):
+        th.testing.assert_close(a.grad, b.grad, rtol=1e-4, atol=1e-5, msg=name)
+    # missions that do not fit one integer per row (long missions, large vocabulary) take the row-wise unique
+    long_space = copy.deepcopy(space)
+    long_space["mission"] = spaces.Box(0, 21, (40,), np.int64)
+    long_pre = {**pre, "mission": th.cat([pre["mission"], th.zeros(7, 30)], dim=1)}
+    th.manual_seed(0)
+    th.testing.assert_close(MiniGridFeaturesExtractor(long_space)(long_pre), slow(pre))
+
+
+def test_extractor_mission_cache():
+    space, pre = _repeated_missions_batch()
+    th.manual_seed(0)
+    ext = MiniGridFeaturesExtractor(space)
+    reference = copy.deepcopy(ext)
+    reference.cache_missions = False
+    calls = []
+    ext.gru.register_forward_hook(lambda *args: calls.append(1))
+    with th.no_grad():
+        first = ext(pre)
+        second = ext({k: v[[2, 0]] for k, v in pre.items()})  # known missions: no encoding
+    assert len(calls) == 1 and len(ext._cache) == len({tuple(row) for row in pre["mission"].tolist()})
+    th.testing.assert_close(second, first[[2, 0]])
+    with th.no_grad():  # a parameter update (in place, as the optimisers do) empties the cache
+        ext.gru.hidden_to_hidden.weight.add_(0.1)
+        reference.gru.hidden_to_hidden.weight.add_(0.1)
+        th.testing.assert_close(ext(pre), reference(pre))
+    assert len(calls) == 2
+    ext(pre).sum().backward()  # with gradients the cache is not used: the GRU's parameters get their gradient
+    assert len(calls) == 3 and ext.gru.hidden_to_hidden.weight.grad.abs().sum() > 0
+    with pytest.raises(ValueError, match="cache_missions"):
+        MiniGridFeaturesExtractor(space, cache_missions="yes")
 
 
 def test_channels_first_wrapper_rejects_non_minigrid():
