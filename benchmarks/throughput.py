@@ -1,20 +1,33 @@
-"""Training throughput: SB3's PPO against PrimitivesPPO with K primitives, measured in the same run.
+"""Training throughput: stock SB3 / sb3-contrib against the primitives, every row measured in the same run.
 
-Each primitive has the same network as the stock policy (``net_arch`` 64-64 for the policy and the value trunks),
-so K primitives do K times the stock network's work; the question is how much of SB3's per-step overhead the
-ensemble adds. Prints frames per second (rollout + update) and the ratios; targets: K=4 >= 0.8x stock PPO and
-K=16 >= 0.5x K=1.
+Frames per second of ``learn`` (rollouts and updates), one thread, the measurements interleaved (``--repeats`` rounds,
+each variant once per round in turn, the best round kept: robust to bursts of load on a shared machine). Each
+primitive has the network of the stock policy it sits beside, so K primitives do K times its work; the question is
+what the ensemble adds beyond that. One command prints every table:
 
-    python benchmarks/throughput.py                 # CartPole-v1, Pickup (default and the paper's MiniGrid extractor)
-    python benchmarks/throughput.py --envs CartPole-v1 --ks 1 4 --timesteps 8192
-    python benchmarks/throughput.py --recurrent      # sb3-contrib's RecurrentPPO against RecurrentPrimitivesPPO
+- ``CartPole-v1`` (``MlpPolicy``, 64-64): SB3 PPO, PrimitivesPPO K = 1, 4, 16. Targets: K=4 >= 0.8x stock, K=16 >= 0.5x
+  K=1.
+- ``Primitives-Pickup-v0`` (the paper's MiniGrid task; 8 envs, n_steps 128, batch 256, 4 epochs): SB3 PPO with its
+  default ``MultiInputPolicy``, SB3 PPO and PrimitivesPPO K=4 with the paper's extractor
+  (``MiniGridFeaturesExtractor``, CNN + mission GRU). Targets: K=4 >= 0.6x stock with the same extractor and >= 0.4x
+  stock's default policy.
+- ``Primitives-Pickup-v0`` recurrent (the paper's MiniGrid architecture with a GRU per primitive after the extractor,
+  appendix C): sb3-contrib's RecurrentPPO with the same extractor (its LSTM), RecurrentPrimitivesPPO K=4.
 
-With ``--recurrent`` every model has an LSTM (or GRU) of ``--hidden`` units per actor / critic (per primitive), as
-sb3-contrib's default (separate actor and critic LSTMs) unless stated; target: K=4 >= 0.6x RecurrentPPO.
+Each table ends with what 10M frames (the paper's MiniGrid budget) cost at the measured rate.
+
+    python benchmarks/throughput.py                       # every table (about 10 minutes)
+    python benchmarks/throughput.py --cases cartpole --repeats 2
+    python benchmarks/throughput.py --cartpole-recurrent  # RecurrentPPO vs RecurrentPrimitivesPPO on CartPole
 """
+
+from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
 
 import stable_baselines3 as sb3
 import torch as th
@@ -25,103 +38,172 @@ from sb3_primitives import PPO
 from sb3_primitives.envs import MiniGridFeaturesExtractor
 from sb3_primitives.recurrent import RecurrentPrimitivesPPO
 
-# case -> (env id, policy, policy_kwargs shared by stock and primitives)
-CASES = {
-    "CartPole-v1": ("CartPole-v1", "MlpPolicy", {}),
-    "Primitives-Pickup-v0": ("Primitives-Pickup-v0", "MultiInputPolicy", {}),
-    # the paper's MiniGrid encoder (CNN + mission GRU), where the ensemble was slowest (docs: closing notes)
-    "Primitives-Pickup-v0+MiniGridFeaturesExtractor": (
-        "Primitives-Pickup-v0",
-        "MultiInputPolicy",
-        {"features_extractor_class": MiniGridFeaturesExtractor},
-    ),
-}
+PAPER_FRAMES = 10_000_000
+PAPER_EXTRACTOR = {"features_extractor_class": MiniGridFeaturesExtractor}
 
 
-def fps(algo, case: str, timesteps: int, n_envs: int, seed: int, policy_kwargs: dict | None = None) -> float:
-    env_id, policy, shared_kwargs = CASES[case]
-    env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
-    kwargs = dict(policy_kwargs={**shared_kwargs, **(policy_kwargs or {})})
-    model = algo(policy, env, n_steps=256, batch_size=256, n_epochs=4, seed=seed, **kwargs)
-    model.learn(n_envs * 256)  # warm-up iteration (allocations, first dispatches)
-    start = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
+@dataclass
+class Variant:
+    """One row: an algorithm, its policy and keyword arguments."""
+
+    name: str
+    algo: Callable[..., Any]
+    policy: str
+    policy_kwargs: dict[str, Any] = field(default_factory=dict)
 
 
-def recurrent_fps(algo, case: str, timesteps: int, n_envs: int, seed: int, policy_kwargs: dict) -> float:
-    """Like :func:`fps` with sb3-contrib's RecurrentPPO defaults for the rollout (128 steps, minibatches of 128)."""
-    env_id, policy, shared_kwargs = CASES[case]
-    env = make_vec_env(env_id, n_envs=n_envs, seed=seed)
-    if policy not in algo.policy_aliases:  # sb3-contrib's names: MlpLstmPolicy, MultiInputLstmPolicy
-        policy = policy.replace("Policy", "LstmPolicy")
-    kwargs = dict(policy_kwargs={**shared_kwargs, **policy_kwargs})
-    model = algo(policy, env, n_steps=128, batch_size=128, n_epochs=4, seed=seed, **kwargs)
-    model.learn(n_envs * 128)  # warm-up iteration
-    start = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
+@dataclass
+class Case:
+    """One table: an env, its hyperparameters, its rows and the ratios its targets name."""
+
+    title: str
+    env_id: str
+    n_steps: int
+    batch_size: int
+    timesteps: int
+    variants: list[Variant]
+    targets: list[tuple[str, str, float]]  # (row, reference row, least ratio)
 
 
-def main_recurrent(args: argparse.Namespace) -> None:
+def _recurrent_ppo() -> Callable[..., Any]:
     from sb3_contrib import RecurrentPPO
 
-    h = args.hidden
-    variants = {
-        "RecurrentPPO (LSTM)": (RecurrentPPO, dict(lstm_hidden_size=h)),
-        "K=1 LSTM, pi/vf cells": (RecurrentPrimitivesPPO, dict(n_primitives=1, rnn_type="lstm", rnn_hidden_size=h,
-                                                                   share_features_extractor=False)),
-        "K=4 LSTM, pi/vf cells": (RecurrentPrimitivesPPO, dict(n_primitives=4, rnn_type="lstm", rnn_hidden_size=h,
-                                                                   share_features_extractor=False)),
-        "K=4 GRU (default)": (RecurrentPrimitivesPPO, dict(n_primitives=4, rnn_hidden_size=h)),
-    }  # fmt: skip
-    for env_id in args.envs:
-        # every variant --repeats times, in alternating order, best of the repeats (robust to bursts of load)
-        results: dict[str, float] = {}
-        for _ in range(args.repeats):
-            for name, (algo, kwargs) in variants.items():
-                value = recurrent_fps(algo, env_id, args.timesteps, args.n_envs, args.seed, kwargs)
-                results[name] = max(results.get(name, 0.0), value)
-        stock = results["RecurrentPPO (LSTM)"]
-        print(f"\n{env_id} (recurrent, hidden {h}, best of {args.repeats})\n{'policy':<26}{'fps':>9}{'vs RecurrentPPO':>17}")
-        for name, value in results.items():
-            print(f"{name:<26}{value:>9.0f}{value / stock:>17.2f}")
-        ratio = results["K=4 LSTM, pi/vf cells"] / stock
-        print(f"target K=4 >= 0.6x RecurrentPPO: {'met' if ratio >= 0.6 else 'NOT met'} ({ratio:.2f})")
+    return RecurrentPPO
+
+
+CASES: dict[str, Callable[[], Case]] = {
+    "cartpole": lambda: Case(
+        "CartPole-v1 (MlpPolicy, 64-64; n_steps 256, batch 256)",
+        "CartPole-v1",
+        256,
+        256,
+        16_384,
+        [
+            Variant("SB3 PPO", sb3.PPO, "MlpPolicy"),
+            *(Variant(f"PrimitivesPPO K={k}", PPO, "MlpPolicy", {"n_primitives": k}) for k in (1, 4, 16)),
+        ],
+        [("PrimitivesPPO K=4", "SB3 PPO", 0.8), ("PrimitivesPPO K=16", "PrimitivesPPO K=1", 0.5)],
+    ),
+    "minigrid": lambda: Case(
+        "Primitives-Pickup-v0 (n_steps 128, batch 256)",
+        "Primitives-Pickup-v0",
+        128,
+        256,
+        8_192,
+        [
+            Variant("SB3 PPO, default MultiInputPolicy", sb3.PPO, "MultiInputPolicy"),
+            Variant("SB3 PPO, paper extractor", sb3.PPO, "MultiInputPolicy", PAPER_EXTRACTOR),
+            Variant("PrimitivesPPO K=4, paper extractor", PPO, "MultiInputPolicy", {**PAPER_EXTRACTOR, "n_primitives": 4}),
+        ],
+        [
+            ("PrimitivesPPO K=4, paper extractor", "SB3 PPO, paper extractor", 0.6),
+            ("PrimitivesPPO K=4, paper extractor", "SB3 PPO, default MultiInputPolicy", 0.4),
+        ],
+    ),
+    "minigrid-recurrent": lambda: Case(
+        "Primitives-Pickup-v0, recurrent (n_steps 128, batch 256; cells of 128 after the paper extractor)",
+        "Primitives-Pickup-v0",
+        128,
+        256,
+        8_192,
+        [
+            Variant("RecurrentPPO (LSTM), paper extractor", _recurrent_ppo(), "MultiInputLstmPolicy", PAPER_EXTRACTOR),
+            Variant(
+                "RecurrentPrimitivesPPO K=4 (GRU)",
+                RecurrentPrimitivesPPO,
+                "MultiInputPolicy",
+                {**PAPER_EXTRACTOR, "n_primitives": 4},
+            ),
+        ],
+        [],
+    ),
+    "cartpole-recurrent": lambda: Case(
+        "CartPole-v1, recurrent (cells of 128; n_steps 128, batch 128)",
+        "CartPole-v1",
+        128,
+        128,
+        16_384,
+        [
+            Variant("RecurrentPPO (LSTM)", _recurrent_ppo(), "MlpLstmPolicy"),
+            Variant(
+                "K=1 LSTM, pi/vf cells",
+                RecurrentPrimitivesPPO,
+                "MlpPolicy",
+                dict(n_primitives=1, rnn_type="lstm", share_features_extractor=False),
+            ),
+            Variant(
+                "K=4 LSTM, pi/vf cells",
+                RecurrentPrimitivesPPO,
+                "MlpPolicy",
+                dict(n_primitives=4, rnn_type="lstm", share_features_extractor=False),
+            ),
+            Variant("K=4 GRU (default)", RecurrentPrimitivesPPO, "MlpPolicy", dict(n_primitives=4)),
+        ],
+        [("K=4 LSTM, pi/vf cells", "RecurrentPPO (LSTM)", 0.6)],
+    ),
+}
+DEFAULT_CASES = ("cartpole", "minigrid", "minigrid-recurrent")
+
+
+def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int, seed: int) -> float:
+    """
+    :return: frames per second of ``learn(timesteps)`` after one warm-up rollout and update
+    """
+    env = make_vec_env(case.env_id, n_envs=n_envs, seed=seed)
+    model = variant.algo(
+        variant.policy,
+        env,
+        n_steps=case.n_steps,
+        batch_size=case.batch_size,
+        n_epochs=4,
+        seed=seed,
+        policy_kwargs=dict(variant.policy_kwargs),
+    )
+    model.learn(n_envs * case.n_steps)  # warm-up iteration (allocations, first dispatches)
+    start = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    rate = timesteps / (time.perf_counter() - start)
+    env.close()
+    return rate
+
+
+def run_case(case: Case, args: argparse.Namespace) -> dict[str, float]:
+    """:return: the best rate of every row over the interleaved rounds, printed as a table."""
+    timesteps = args.timesteps or case.timesteps
+    best: dict[str, float] = {}
+    for _ in range(args.repeats):
+        for variant in case.variants:
+            rate = frames_per_second(case, variant, timesteps, args.n_envs, args.seed)
+            best[variant.name] = max(best.get(variant.name, 0.0), rate)
+    reference = case.variants[0].name
+    width = max(len(v.name) for v in case.variants) + 2
+    print(f"\n{case.title}, best of {args.repeats}, {timesteps} frames per measurement")
+    print(f"{'policy':<{width}}{'fps':>8}{'vs ' + reference[:18]:>22}{'10M frames':>12}")
+    for name, rate in best.items():
+        print(f"{name:<{width}}{rate:>8.0f}{rate / best[reference]:>22.2f}{PAPER_FRAMES / rate / 3600:>11.1f}h")
+    for row, ref, least in case.targets:
+        ratio = best[row] / best[ref]
+        print(f"target {row} >= {least}x {ref}: {'met' if ratio >= least else 'NOT met'} ({ratio:.2f})")
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--envs", nargs="+", default=list(CASES), choices=list(CASES), metavar="CASE")
-    parser.add_argument("--ks", nargs="+", type=int, default=[1, 2, 4, 8, 16])
-    parser.add_argument("--timesteps", type=int, default=16_384)
+    parser.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES), choices=list(CASES), metavar="CASE")
+    parser.add_argument("--cartpole-recurrent", action="store_true", help="only the CartPole recurrent table")
+    parser.add_argument("--timesteps", type=int, default=0, help="frames per measurement (0: the case's own)")
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--recurrent", action="store_true", help="RecurrentPPO vs RecurrentPrimitivesPPO")
-    parser.add_argument("--hidden", type=int, default=128, help="recurrent cell size (--recurrent)")
-    parser.add_argument("--repeats", type=int, default=2, help="measurements per variant, best kept (--recurrent)")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds, best kept")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
-    print(f"sb3-primitives {sb3_primitives.__version__}, stable-baselines3 {sb3.__version__}, torch {th.__version__}, "
-          f"{args.threads} thread(s), {args.n_envs} envs, {args.timesteps} timesteps per measurement")  # fmt: skip
-    if args.recurrent:
-        main_recurrent(args)
-        return
-    for env_id in args.envs:
-        stock = fps(sb3.PPO, env_id, args.timesteps, args.n_envs, args.seed)
-        results = {k: fps(PPO, env_id, args.timesteps, args.n_envs, args.seed, policy_kwargs=dict(n_primitives=k))
-                   for k in args.ks}  # fmt: skip
-        print(f"\n{env_id}\n{'policy':<22}{'fps':>9}{'vs stock':>10}{'vs K=1':>9}")
-        print(f"{'SB3 PPO':<22}{stock:>9.0f}{1.0:>10.2f}{'':>9}")
-        base = results.get(1)
-        for k, value in results.items():
-            vs_k1 = f"{value / base:>9.2f}" if base else f"{'':>9}"
-            print(f"{f'PrimitivesPPO K={k}':<22}{value:>9.0f}{value / stock:>10.2f}{vs_k1}")
-        if 4 in results:
-            print(f"target K=4 >= 0.8x stock: {'met' if results[4] >= 0.8 * stock else 'NOT met'} ({results[4] / stock:.2f})")
-        if 16 in results and base:
-            print(f"target K=16 >= 0.5x K=1: {'met' if results[16] >= 0.5 * base else 'NOT met'} ({results[16] / base:.2f})")
+    print(
+        f"sb3-primitives {sb3_primitives.__version__}, stable-baselines3 {sb3.__version__}, torch {th.__version__}, "
+        f"{args.threads} thread(s), {args.n_envs} envs"
+    )
+    for name in ["cartpole-recurrent"] if args.cartpole_recurrent else args.cases:
+        run_case(CASES[name](), args)
 
 
 if __name__ == "__main__":

@@ -284,7 +284,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         callback.on_rollout_start()
 
         while n_steps < n_rollout_steps:
-            with th.no_grad():
+            with th.inference_mode():  # primitives: (SB3: no_grad) no version counters or view tracking per step
                 # Convert to pytorch tensor or to TensorDict
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
                 action_tensor, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
@@ -332,7 +332,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                     and infos[idx].get("TimeLimit.truncated", False)
                 ):
                     terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
+                    with th.inference_mode():
                         terminal_values = self.policy.predict_primitive_values(terminal_obs)[0].cpu().numpy()
                     rewards_k[idx] += self.gamma * terminal_values
                     rewards[idx] += self.gamma * terminal_values.sum()
@@ -351,7 +351,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             self._last_obs = new_obs  # type: ignore[assignment]
             self._last_episode_starts = dones
 
-        with th.no_grad():
+        with th.inference_mode():
             # Compute value for the last timestep
             values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))  # type: ignore[arg-type]
 
