@@ -5,6 +5,10 @@ numbers may be Python or NumPy scalars (``np.float32(0.5)`` is accepted) and mus
 message, sequences may be lists, tuples or 1-D integer arrays. A refused option raises :class:`OptionError`, which is
 both a ``ValueError`` and a ``TypeError`` (so existing ``except`` clauses of either kind keep working); its message
 names the argument, what is allowed and what was given.
+
+The ``check_finite_*`` functions are the rollouts' and updates' checks, shared by every algorithm: a NaN / inf
+observation, reward, action, loss term or parameter raises one ``ValueError`` that says what, where (rollout step,
+env index) and why it cannot be trained on.
 """
 
 from __future__ import annotations
@@ -171,10 +175,108 @@ def check_optional(check: Callable[..., T], name: str, value: Any, *args: Any, *
         raise OptionError(message.replace(prefix, prefix + "None or ", 1) if message.startswith(prefix) else message) from None
 
 
+# --- non-finite data in a rollout or an update: one ValueError wording for every algorithm -------------------------------
+_NAN_HINT = "wrap the env in VecCheckNan to find its cause"
+
+
+def _bad_envs(array: np.ndarray) -> list[int]:
+    """:return: the env indices (first axis) whose entries are not all finite."""
+    return np.flatnonzero(~np.isfinite(array.reshape(array.shape[0], -1)).all(axis=1)).tolist() if array.ndim else [0]
+
+
+def check_finite_observation(obs: Any, what: str, n_step: int, who: str = "the primitives") -> None:
+    """
+    Fail fast on a NaN / inf observation (float arrays only; a Dict is checked key by key).
+
+    :param obs: The observations of every env (an array, or a dict of arrays)
+    :param what: When they were returned (``"after a step"``)
+    :param n_step: The rollout step
+    :param who: What cannot train on them (in the message)
+    :raises ValueError: naming the step and the env indices
+    """
+    arrays = obs.items() if isinstance(obs, dict) else [(None, obs)]
+    for key, array in arrays:
+        array = np.asarray(array)
+        if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
+            name = f"observation {key!r}" if key is not None else "observation"
+            raise ValueError(
+                f"the environment returned a non-finite {name} (NaN / inf) {what} at rollout step {n_step}, env index "
+                f"{_bad_envs(array)}: {who} cannot train on it ({_NAN_HINT})"
+            )
+
+
+def check_finite_step(obs: Any, rewards: Any, n_step: int, who: str = "the primitives") -> None:
+    """
+    What every algorithm checks after ``env.step``: the new observations, then the rewards.
+
+    :param obs: The new observations
+    :param rewards: The rewards of every env
+    :param n_step: The rollout step
+    :param who: What cannot train on them (in the message)
+    :raises ValueError: on a NaN / inf, naming the step and the env indices
+    """
+    check_finite_observation(obs, "after a step", n_step, who)
+    rewards = np.asarray(rewards, dtype=np.float64)
+    if not np.isfinite(rewards).all():
+        raise ValueError(
+            f"the environment returned a non-finite reward {rewards.tolist()} at rollout step {n_step}, env index "
+            f"{_bad_envs(rewards)}: {who} cannot train on it ({_NAN_HINT})"
+        )
+
+
+def check_finite_actions(actions: Any, n_step: int, who: str = "the primitives") -> None:
+    """
+    What every algorithm checks before ``env.step``: the actions its policy chose.
+
+    :param actions: The actions of every env
+    :param n_step: The rollout step
+    :param who: Whose policy chose them (in the message)
+    :raises ValueError: on a NaN / inf, naming the step and the env indices
+    """
+    actions = np.asarray(actions)
+    if np.issubdtype(actions.dtype, np.floating) and not np.isfinite(actions).all():
+        raise ValueError(
+            f"the policy returned a non-finite action (NaN / inf) at rollout step {n_step}, env index "
+            f"{_bad_envs(actions)}: {who} cannot act on it (its parameters or inputs are not finite)"
+        )
+
+
+def check_finite_losses(terms: dict[str, float], who: str = "") -> None:
+    """
+    What every algorithm checks before ``loss.backward()``: the terms of its loss.
+
+    :param terms: The loss terms by name (Python floats)
+    :param who: Prefix of the message (an algorithm's name), or ""
+    :raises ValueError: when one is NaN / inf (the update would make every parameter NaN)
+    """
+    if not all(math.isfinite(value) for value in terms.values()):
+        prefix = f"{who}: " if who else ""
+        raise ValueError(f"{prefix}non-finite loss terms {terms}: the update would make every parameter NaN")
+
+
+def check_finite_parameters(module: Any, who: str) -> None:
+    """
+    :param module: A ``torch.nn.Module`` (a policy)
+    :param who: Its name (in the message)
+    :raises ValueError: naming the first parameter that holds a NaN / inf
+    """
+    for name, parameter in module.named_parameters():
+        if not bool(parameter.detach().isfinite().all()):
+            raise ValueError(
+                f"{who}: non-finite parameter {name!r} (NaN / inf): an earlier update diverged, or the parameters were "
+                "set so; reload a checkpoint and lower the learning rate"
+            )
+
+
 __all__ = [
     "OptionError",
     "check_bool",
     "check_choice",
+    "check_finite_actions",
+    "check_finite_losses",
+    "check_finite_observation",
+    "check_finite_parameters",
+    "check_finite_step",
     "check_float",
     "check_indices",
     "check_int",

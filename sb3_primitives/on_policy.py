@@ -24,7 +24,15 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
-from sb3_primitives.checks import check_bool, check_choice, check_float
+from sb3_primitives.checks import (
+    check_bool,
+    check_choice,
+    check_finite_actions,
+    check_finite_losses,
+    check_finite_observation,
+    check_finite_step,
+    check_float,
+)
 from sb3_primitives.losses import (
     ADVANTAGE_NORMALIZATIONS,
     REWARD_SHARE_BASELINES,
@@ -35,6 +43,7 @@ from sb3_primitives.losses import (
 )
 from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
 from sb3_primitives.usage import record_usage, usage_statistics
+from sb3_primitives.vec_env import step_env
 
 # The SB3 code reproduced here (and in policies.predict_primitive) follows this version; tests/test_compat.py fails
 # when the installed SB3's copies differ from it (hashes of inspect.getsource).
@@ -48,18 +57,8 @@ SB3_SOURCE_HASHES = {
 _LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
 
 
-def _check_finite_obs(obs: Any, what: str, n_step: int) -> None:
-    """Fail fast on a NaN / inf observation (float arrays only; a Dict is checked key by key)."""
-    arrays = obs.items() if isinstance(obs, dict) else [(None, obs)]
-    for key, array in arrays:
-        array = np.asarray(array)
-        if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
-            envs = np.flatnonzero(~np.isfinite(array.reshape(array.shape[0], -1)).all(axis=1)).tolist()
-            name = f"observation {key!r}" if key is not None else "observation"
-            raise ValueError(
-                f"the environment returned a non-finite {name} (NaN / inf) {what} at rollout step {n_step}, env index "
-                f"{envs}: the primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
-            )
+# the rollouts' check of the observations (sb3_primitives.checks), under its old name
+_check_finite_obs = check_finite_observation
 
 
 # What a model saved before 0.3 was built with, where 0.3 changed the default (README "Learning efficiency")
@@ -297,14 +296,10 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 # Clip the actions to avoid out of bound error as we are sampling from an unbounded Gaussian
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            check_finite_actions(clipped_actions, n_steps)  # primitives: fail fast on non-finite actions
+            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
             # primitives: fail fast on non-finite observations / rewards (one NaN would poison every parameter)
-            _check_finite_obs(new_obs, "after a step", n_steps)
-            if not np.isfinite(rewards).all():
-                raise ValueError(
-                    f"the environment returned a non-finite reward {rewards.tolist()} at rollout step {n_steps}: the "
-                    "primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
-                )
+            check_finite_step(new_obs, rewards, n_steps)
 
             self.num_timesteps += env.num_envs
 
@@ -428,8 +423,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
 
                 # Logging
                 values = {name: losses[name].item() for name in logged_terms}
-                if not all(math.isfinite(v) for v in values.values()):
-                    raise ValueError(f"non-finite loss terms {values}: the update would make every parameter NaN")
+                check_finite_losses(values)
                 for name, value in values.items():
                     terms.setdefault(name, []).append(value)
                 if clip_range is not None:

@@ -12,7 +12,15 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from sb3_primitives import A2C, PPO, InfoBottleneckEnsemblePolicy
+from sb3_primitives import (
+    A2C,
+    MLSHPPO,
+    PPO,
+    InfoBottleneckEnsemblePolicy,
+    OptionCriticPPO,
+    RecurrentPrimitivesA2C,
+    RecurrentPrimitivesPPO,
+)
 from sb3_primitives.checks import OptionError
 from sb3_primitives.usage import usage_statistics
 
@@ -42,22 +50,61 @@ class SpaceEnv(gym.Env):
         ), action
         self.t += 1
         self.n += 1
-        reward = float(np.inf) if (self.n == self.bad_step and self.bad == "reward") else float(np.random.rand())
+        reward = float(np.random.rand())
+        if self.n == self.bad_step and self.bad in ("reward", "huge"):
+            reward = float(np.inf) if self.bad == "reward" else 1e30  # "huge": finite, but its square overflows
         return self._obs(), reward, False, self.t >= 8, {}
 
 
 BOX = spaces.Box(-1, 1, (3,), dtype=np.float32)
 
 
-# --- case 1: one NaN / inf fails fast ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("algo", [PPO, A2C])
-@pytest.mark.parametrize("bad", ["obs", "reward"])
-def test_nan_in_env_raises(algo, bad):
-    env = SpaceEnv(BOX, spaces.Discrete(3), bad_step=5, bad=bad)
-    model = algo("MlpPolicy", env, n_steps=16, seed=0, **({"batch_size": 16} if algo is PPO else {}))
-    with pytest.raises(ValueError, match="non-finite"):
+# --- case 1: one NaN / inf fails fast, in every algorithm --------------------------------------------------------------
+ALGOS = [PPO, A2C, RecurrentPrimitivesPPO, RecurrentPrimitivesA2C, OptionCriticPPO, MLSHPPO]
+PPO_LIKE = (PPO, RecurrentPrimitivesPPO, OptionCriticPPO, MLSHPPO)
+
+
+def small_model(algo, env, **kwargs):
+    """One of the six algorithms with a 16-step rollout and one epoch over one minibatch."""
+    params = dict(n_steps=16, seed=0, **({"batch_size": 16, "n_epochs": 1} if algo in PPO_LIKE else {}))
+    if algo is MLSHPPO:
+        params.update(macro_duration=4, warmup_time=0, master_batch_size=4)
+    return algo("MlpPolicy", env, **params, **kwargs)
+
+
+def _nan_sample(self, sample_shape=th.Size()):
+    return th.full(self._extended_shape(sample_shape), float("nan"))
+
+
+@pytest.mark.parametrize("algo", ALGOS, ids=lambda algo: algo.__name__)
+@pytest.mark.parametrize("bad", ["obs", "reward", "action", "loss", "parameters"])
+def test_nan_in_env_raises(algo, bad, monkeypatch):
+    """A NaN / inf observation, reward, action (sampled), loss term (a finite reward whose square overflows) or
+    parameter: the same ``ValueError`` in every algorithm, before the update (the parameters stay finite)."""
+    action_space = spaces.Box(-1, 1, (2,), dtype=np.float32) if bad == "action" else spaces.Discrete(3)
+    env = SpaceEnv(BOX, action_space, bad_step=5, bad={"loss": "huge"}.get(bad, bad))
+    model = small_model(algo, env)
+    match = {
+        "obs": r"the environment returned a non-finite observation \(NaN / inf\) after a step at rollout step 4, env index \[0\]",
+        "reward": r"the environment returned a non-finite reward \[inf\] at rollout step 4, env index \[0\]",
+        "action": r"the policy returned a non-finite action \(NaN / inf\) at rollout step 0, env index \[0\]",
+        "loss": "non-finite loss terms",
+        "parameters": "non-finite",
+    }[bad]
+    if bad == "action":
+        monkeypatch.setattr(th.distributions.Normal, "rsample", _nan_sample)
+        monkeypatch.setattr(th.distributions.Normal, "sample", _nan_sample)
+        monkeypatch.setattr(th.distributions.Distribution, "_validate_args", False)  # the NaN reaches the action
+        if algo is OptionCriticPPO:  # its Gaussian options sample mean + std * randn
+            monkeypatch.setattr(th, "randn_like", lambda x, **kwargs: th.full_like(x, float("nan")))
+    if bad == "parameters":
+        with th.no_grad():
+            for parameter in model.policy.parameters():
+                parameter.fill_(float("nan"))
+    with pytest.raises(ValueError, match=match):
         model.learn(64)
-    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+    if bad != "parameters":
+        assert all(th.isfinite(p).all() for p in model.policy.parameters())
 
 
 def test_nan_parameters_and_observation_refused_by_predict():

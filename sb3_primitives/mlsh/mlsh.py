@@ -44,10 +44,21 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import FloatSchedule, explained_variance, obs_as_tensor, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
+from sb3_primitives.checks import (
+    OptionError,
+    check_bool,
+    check_finite_actions,
+    check_finite_losses,
+    check_finite_parameters,
+    check_finite_step,
+    check_float,
+    check_int,
+    check_optional,
+)
 from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
 from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
+from sb3_primitives.vec_env import step_env
 
 SelfMLSHPPO = TypeVar("SelfMLSHPPO", bound="MLSHPPO")
 
@@ -335,7 +346,11 @@ class MLSHPPO(OnPolicyAlgorithm):
             with th.no_grad():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
                 starts = th.as_tensor(self._last_episode_starts, device=self.device)
-                out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
+                try:
+                    out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
+                except (ValueError, RuntimeError):  # torch.distributions refuse NaN: say why when the parameters are
+                    check_finite_parameters(self.policy, "MLSHPPO")
+                    raise
             actions = out.actions.cpu().numpy()
             chosen, remaining = out.chosen, out.remaining
 
@@ -343,7 +358,10 @@ class MLSHPPO(OnPolicyAlgorithm):
             if isinstance(self.action_space, spaces.Box):
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            check_finite_actions(clipped_actions, n_steps, "MLSHPPO")
+            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
+            # fail fast on non-finite observations / rewards (one NaN would poison every parameter)
+            check_finite_step(new_obs, rewards, n_steps, "MLSHPPO")
 
             self.num_timesteps += env.num_envs
 
@@ -463,6 +481,9 @@ class MLSHPPO(OnPolicyAlgorithm):
                 entropy_losses.append(entropy_loss.item())
 
                 loss = policy_loss + ent_coef * entropy_loss + self.vf_coef * value_loss
+                if not th.isfinite(loss):
+                    terms = dict(policy_loss=pg_losses[-1], value_loss=value_losses[-1], entropy_loss=entropy_losses[-1])
+                    check_finite_losses(dict(terms, loss=loss.item()), f"MLSHPPO ({level})")
 
                 with th.no_grad():
                     log_ratio = log_prob - data.old_log_prob

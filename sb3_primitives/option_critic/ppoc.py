@@ -48,7 +48,18 @@ from stable_baselines3.common.utils import FloatSchedule, explained_variance, ob
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+from sb3_primitives.checks import (
+    OptionError,
+    check_bool,
+    check_choice,
+    check_finite_actions,
+    check_finite_losses,
+    check_finite_parameters,
+    check_finite_step,
+    check_float,
+    check_int,
+    check_optional,
+)
 from sb3_primitives.option_critic.buffers import (
     OPTION_ADVANTAGES,
     OptionDictRolloutBuffer,
@@ -60,6 +71,7 @@ from sb3_primitives.option_critic.policies import (
     OptionCriticMultiInputPolicy,
     OptionCriticPolicy,
 )
+from sb3_primitives.vec_env import step_env
 
 SelfOptionCriticPPO = TypeVar("SelfOptionCriticPPO", bound="OptionCriticPPO")
 OPTION_VALUES = ("sampled", "expected")
@@ -257,14 +269,21 @@ class OptionCriticPPO(OnPolicyAlgorithm):
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
                 previous = th.as_tensor(self._last_options, device=self.device)
                 starts = th.as_tensor(self._last_episode_starts, device=self.device).bool()
-                step = self.policy.act(obs_tensor, previous, starts)
+                try:
+                    step = self.policy.act(obs_tensor, previous, starts)
+                except (ValueError, RuntimeError):  # torch.distributions refuse NaN: say why when the parameters are
+                    check_finite_parameters(self.policy, "OptionCriticPPO")
+                    raise
             actions = step.actions.cpu().numpy()
 
             clipped_actions = actions
             if isinstance(self.action_space, spaces.Box):
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            check_finite_actions(clipped_actions, n_steps, "OptionCriticPPO")
+            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
+            # fail fast on non-finite observations / rewards (one NaN would poison every parameter)
+            check_finite_step(new_obs, rewards, n_steps, "OptionCriticPPO")
 
             self.num_timesteps += env.num_envs
 
@@ -407,10 +426,10 @@ class OptionCriticPPO(OnPolicyAlgorithm):
                     + self.vf_coef * value_loss
                 )
                 if not th.isfinite(loss):
-                    raise ValueError(
-                        f"OptionCriticPPO: non-finite loss (policy {policy_loss.item()}, option {option_loss.item()}, "
-                        f"termination {termination_loss.item()}, value {value_loss.item()})"
-                    )
+                    terms = dict(policy_loss=pg_losses[-1], option_loss=option_loss.item(), loss=loss.item())
+                    terms.update(termination_loss=termination_losses[-1], entropy_loss=entropy_losses[-1])
+                    terms.update(value_loss=value_losses[-1])
+                    check_finite_losses(terms, "OptionCriticPPO")
 
                 with th.no_grad():
                     log_ratio = log_prob - rollout_data.old_log_prob

@@ -15,10 +15,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_primitives.checks import check_finite_actions, check_finite_step
 from sb3_primitives.ensemble import RecurrentState
-from sb3_primitives.on_policy import PrimitivesOnPolicyMixin, _check_finite_obs
+from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
 from sb3_primitives.recurrent.buffers import RecurrentPrimitivesDictRolloutBuffer, RecurrentPrimitivesRolloutBuffer
 from sb3_primitives.recurrent.policies import RecurrentInfoBottleneckEnsemblePolicy
+from sb3_primitives.vec_env import step_env
 
 # sb3-contrib code reproduced here and in policies.predict_primitive; tests/test_compat.py checks the installed copies.
 SB3_CONTRIB_VERSION = "2.9.2"
@@ -99,14 +101,10 @@ class RecurrentPrimitivesOnPolicyMixin(PrimitivesOnPolicyMixin):
             if isinstance(self.action_space, spaces.Box):
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
-            new_obs, rewards, dones, infos = env.step(clipped_actions)
+            check_finite_actions(clipped_actions, n_steps)  # primitives: fail fast on non-finite actions
+            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
             # primitives: fail fast on non-finite observations / rewards
-            _check_finite_obs(new_obs, "after a step", n_steps)
-            if not np.isfinite(rewards).all():
-                raise ValueError(
-                    f"the environment returned a non-finite reward {rewards.tolist()} at rollout step {n_steps}: the "
-                    "primitives cannot train on it (wrap the env in VecCheckNan to find its cause)"
-                )
+            check_finite_step(new_obs, rewards, n_steps)
 
             self.num_timesteps += env.num_envs
 
