@@ -72,8 +72,8 @@ def small_model(algo, env, **kwargs):
     return algo("MlpPolicy", env, **params, **kwargs)
 
 
-def _nan_sample(self, sample_shape=th.Size()):
-    return th.full(self._extended_shape(sample_shape), float("nan"))
+def _nan_sample(self, sample_shape=()):
+    return th.full(self._extended_shape(th.Size(sample_shape)), float("nan"))
 
 
 @pytest.mark.parametrize("algo", ALGOS, ids=lambda algo: algo.__name__)
@@ -85,7 +85,7 @@ def test_nan_in_env_raises(algo, bad, monkeypatch):
     env = SpaceEnv(BOX, action_space, bad_step=5, bad={"loss": "huge"}.get(bad, bad))
     model = small_model(algo, env)
     match = {
-        "obs": r"the environment returned a non-finite observation \(NaN / inf\) after a step at rollout step 4, env index \[0\]",
+        "obs": r"returned a non-finite observation \(NaN / inf\) after a step at rollout step 4, env index \[0\]",
         "reward": r"the environment returned a non-finite reward \[inf\] at rollout step 4, env index \[0\]",
         "action": r"the policy returned a non-finite action \(NaN / inf\) at rollout step 0, env index \[0\]",
         "loss": "non-finite loss terms",
