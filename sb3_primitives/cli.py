@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 import numpy as np
 import yaml
 
-from sb3_primitives import progress
+from sb3_primitives import files, progress
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
 from sb3_primitives.evaluation import evaluate_success
 from sb3_primitives.plots import register_cli as register_plot_cli
@@ -1024,16 +1024,7 @@ def write_json_atomic(path: str | os.PathLike, payload: Any) -> None:
     :param path: The file
     :param payload: A JSON-serialisable object
     """
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as file:
-            json.dump(payload, file, indent=1)
-            file.write("\n")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    files.write_json_atomic(path, payload, indent=1)
 
 
 # --- record (enjoy) ---------------------------------------------------------------------------------------------

@@ -10,7 +10,6 @@ Paper protocol: thresholds 100 % (2 goals), 100 % (4 goals), 60 % (8 goals), see
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -26,6 +25,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_int_list, check_optional
 from sb3_primitives.evaluation import evaluate_success
+from sb3_primitives.files import write_json_atomic
 
 EvaluateFn = Callable[..., Any]  # (model, env, n_episodes=..., deterministic=...) -> SuccessResult
 
@@ -152,9 +152,8 @@ class ContinualResult:
         return clean(dict(asdict(self), total_frames=self.total_frames))
 
     def save_json(self, path: str | os.PathLike) -> None:
-        """Write :meth:`to_dict` as JSON to ``path``."""
-        with open(path, "w") as file:
-            json.dump(self.to_dict(), file, indent=2)
+        """Write :meth:`to_dict` as JSON to ``path`` (atomically: the old file or the new one, never half of one)."""
+        write_json_atomic(path, self.to_dict(), indent=2)
 
 
 class _StageCallback(BaseCallback):

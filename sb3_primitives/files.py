@@ -12,6 +12,7 @@ A file that is there but cannot be read back (a truncated or corrupted checkpoin
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import os
 import tempfile
@@ -45,7 +46,7 @@ def _temporary(path: Path) -> Path:
 
 
 def _fsync(path: Path) -> None:
-    with contextlib.suppress(OSError), open(path, "rb") as file:
+    with open(path, "rb") as file:
         os.fsync(file.fileno())
 
 
@@ -76,6 +77,51 @@ def save_atomic(path: str | os.PathLike, save: Callable[[str], Any]) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def atomic_save(save: Callable[..., Any], zip_suffix: bool = True) -> Callable[..., Any]:
+    """
+    Make a ``save(self, path, ...)`` method atomic (SB3's ``BaseAlgorithm.save``, ``VecNormalize.save``): a path is
+    written through :func:`save_atomic`; a stream is passed through as it is.
+
+    :param save: The method
+    :param zip_suffix: Whether ``save`` appends ``.zip`` to a path without a suffix (SB3's ``save_to_zip_file``)
+    :return: The atomic method
+    """
+    if getattr(save, "__atomic__", False):
+        return save
+
+    @functools.wraps(save)
+    def atomic(self: Any, path: Any, *args: Any, **kwargs: Any) -> None:
+        if not isinstance(path, (str, os.PathLike)):
+            save(self, path, *args, **kwargs)
+            return
+        target = Path(path)
+        if zip_suffix and target.suffix == "":
+            target = target.with_name(target.name + ".zip")
+        save_atomic(target, lambda tmp: save(self, tmp, *args, **kwargs))
+
+    atomic.__atomic__ = True  # type: ignore[attr-defined]
+    return atomic
+
+
+@contextlib.contextmanager
+def atomic_library_saves() -> Iterator[None]:
+    """
+    While active, SB3's ``BaseAlgorithm.save`` (every model: the final one, ``CheckpointCallback``'s, the best model of
+    ``EvalCallback``) and ``VecNormalize.save`` write atomically; the methods are restored afterwards. The
+    ``sb3-primitives train`` command runs rl-zoo3 in it, whose callbacks and final save call these methods.
+    """
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    saved = BaseAlgorithm.save, VecNormalize.save
+    BaseAlgorithm.save = atomic_save(BaseAlgorithm.save)  # type: ignore[method-assign]
+    VecNormalize.save = atomic_save(VecNormalize.save, zip_suffix=False)  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        BaseAlgorithm.save, VecNormalize.save = saved  # type: ignore[method-assign]
 
 
 @contextlib.contextmanager
@@ -147,6 +193,8 @@ def read_json(path: str | os.PathLike, hint: str = "") -> Any:
 
 __all__ = [
     "CorruptFileError",
+    "atomic_library_saves",
+    "atomic_save",
     "corrupt_file",
     "open_atomic",
     "read_json",

@@ -33,6 +33,7 @@ from sb3_primitives.checks import (
     check_finite_step,
     check_float,
 )
+from sb3_primitives.files import atomic_save
 from sb3_primitives.losses import (
     ADVANTAGE_NORMALIZATIONS,
     REWARD_SHARE_BASELINES,
@@ -198,6 +199,9 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             **self._buffer_kwargs(),
             **self.rollout_buffer_kwargs,
         )
+
+    #: SB3's ``save``, atomic (a temporary file in the same folder, then ``os.replace``: never half a model.zip)
+    save = atomic_save(OnPolicyAlgorithm.save)
 
     _recurrent = False  # whether this algorithm trains recurrent policies
     _buffer_classes: tuple[type[Any], type[Any]] = (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer)

@@ -42,6 +42,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+from functools import partial
+
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.cm import ScalarMappable
@@ -50,6 +52,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from sb3_primitives.checks import check_choice, check_int
+from sb3_primitives.files import save_atomic
 from sb3_primitives.logs import METRICS, has_curve, is_runs_root, learning_curves, load_curve, read_monitor, read_progress
 from sb3_primitives.usage import (
     EVAL_FILE,
@@ -87,7 +90,7 @@ def _save(fig: plt.Figure, path: str, dpi: int) -> str:
     folder = os.path.dirname(path)
     if folder:
         os.makedirs(folder, exist_ok=True)
-    fig.savefig(path, dpi=dpi)  # no bbox_inches="tight": the PNG is figsize * dpi pixels
+    save_atomic(path, partial(fig.savefig, dpi=dpi))  # no bbox_inches="tight": the PNG is figsize * dpi pixels
     plt.close(fig)
     return path
 

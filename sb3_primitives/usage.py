@@ -31,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -44,6 +45,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
 from sb3_primitives.checks import check_choice, check_int, check_optional
 from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
+from sb3_primitives.files import corrupt_file, save_atomic
 
 USAGE_FILE = "primitive_usage.jsonl"
 EVAL_FILE = "usage_eval.npz"
@@ -201,8 +203,9 @@ def append_usage(path: str, record: dict[str, Any]) -> None:
     folder = os.path.dirname(path)
     if folder:
         os.makedirs(folder, exist_ok=True)
+    line = json.dumps(record) + "\n"  # serialised first, written at once: a killed writer cuts the last line at most
     with open(path, "a", encoding="utf-8") as file:
-        file.write(json.dumps(record) + "\n")
+        file.write(line)
 
 
 def load_usage(path: str) -> list[dict[str, Any]]:
@@ -217,7 +220,19 @@ def load_usage(path: str) -> list[dict[str, Any]]:
     if not os.path.isfile(path):
         raise FileNotFoundError(f"path: no usage file at {path!r} (written by PrimitiveUsageCallback)")
     with open(path, encoding="utf-8") as file:
-        return [json.loads(line) for line in file if line.strip()]
+        lines = file.read().split("\n")
+    records = []
+    for number, line in enumerate(lines, 1):
+        if not line.strip():
+            continue
+        try:
+            records.append(json.loads(line))
+        except ValueError as error:
+            if number == len(lines):  # the last record, cut by a killed writer (no newline): left out
+                warnings.warn(f"{path}: the last record is incomplete (a killed run?): left out", UserWarning, stacklevel=2)
+                break
+            raise corrupt_file(f"{path}, line {number}", error) from None
+    return records
 
 
 # --- summaries of the records --------------------------------------------------------------------------------------
@@ -383,7 +398,9 @@ class UsageEvaluation:
         if folder:
             os.makedirs(folder, exist_ok=True)
         arrays = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if getattr(self, f.name) is not None}
-        np.savez_compressed(path, **arrays)
+        if not str(path).endswith(".npz"):  # np.savez's rule
+            path = f"{path}.npz"
+        save_atomic(path, lambda tmp: np.savez_compressed(tmp, **arrays))  # the old file or the new one, never half
 
     @classmethod
     def load(cls, path: str) -> UsageEvaluation:

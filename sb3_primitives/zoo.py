@@ -52,6 +52,7 @@ from sb3_primitives.a2c import PrimitivesA2C
 from sb3_primitives.callbacks import PrimitiveUsageCallback
 from sb3_primitives.envs import DEPRECATED_IDS as _DEPRECATED_IDS
 from sb3_primitives.envs import ENV_IDS, REPORTS_SUCCESS
+from sb3_primitives.files import atomic_library_saves
 from sb3_primitives.mlsh import MLSHPPO
 from sb3_primitives.option_critic import OptionCriticPPO
 from sb3_primitives.ppo import PrimitivesPPO
@@ -428,7 +429,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     sys.argv = [f"{sys.argv[0]} {script}", *rest]  # rl-zoo3's scripts parse sys.argv
     PrimitivesExperimentManager.eval_deterministic = mode
     try:
-        run()
+        with atomic_library_saves():  # every model / vecnormalize.pkl rl-zoo3 and its callbacks save: atomic
+            run()
     finally:
         sys.argv, PrimitivesExperimentManager.eval_deterministic = saved_argv, saved_mode
 

@@ -111,7 +111,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
     )
 
     def progress(outcome: dict[str, Any]) -> None:
-        extra = f": {outcome['error']}" if outcome["status"] == "failed" else ""
+        extra = f": {outcome['error']}" if outcome["status"] in ("failed", "retrying") else ""
         bars.write(f"  {outcome['status']:8s} {outcome['folder']}{extra}")
 
     if args.progress_bar and not bars.has_tqdm():

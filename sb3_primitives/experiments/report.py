@@ -13,6 +13,7 @@ import csv
 import json
 import os
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ import numpy as np
 
 from sb3_primitives.checks import OptionError
 from sb3_primitives.experiments import stats
+from sb3_primitives.files import save_atomic, write_text_atomic
 
 REPS = 2000
 
@@ -226,7 +228,7 @@ def _curves(runs: dict[str, list[dict[str, Any]]], summary: dict[str, Any], path
     axes[0][0].set_ylabel("success rate (IQM over seeds, 95% CI)" if banded else "success rate (one seed, no CI)")
     axes[0][-1].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_atomic(path, partial(fig.savefig, dpi=110))
     plt.close(fig)
 
 
@@ -257,7 +259,7 @@ def _scores_png(summary: dict[str, Any], path: Path) -> None:
     ax.set_ylim(0, 1.05)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_atomic(path, partial(fig.savefig, dpi=110))
     plt.close(fig)
 
 
@@ -434,14 +436,14 @@ def write_report(
             for line in seed_warnings(summary):
                 warn(line)
         folder = Path(out) / name
-        (folder / "report.md").write_text(experiment_markdown(summary))
+        write_text_atomic(folder / "report.md", experiment_markdown(summary))
         written.append(folder / "report.md")
         if figures:
             _curves(runs[name], summary, folder / "curves.png")
             _scores_png(summary, folder / "scores.png")
             written += [folder / "curves.png", folder / "scores.png"]
     table = Path(out) / "README_table.md"
-    table.write_text(readme_table(summaries))
+    write_text_atomic(table, readme_table(summaries))
     written.append(table)
     return written
 

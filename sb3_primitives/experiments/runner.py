@@ -40,6 +40,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
+from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,7 @@ from sb3_primitives.experiments.definitions import (
     get_experiment,
     minigrid_policy_kwargs,
 )
+from sb3_primitives.files import corrupt_file, read_json, save_atomic, write_json_atomic, write_text_atomic
 
 _TRAIN, _EVAL, _MODEL = 0, 1, 2
 CHECKPOINTS = "checkpoints"
@@ -192,8 +194,8 @@ def _enter_phase(spec: RunSpec, phase_index: int, folder: Path, env: VecEnv) -> 
     path = folder / CHECKPOINTS / f"final_{experiment.phases[start].name}.zip"
     cls = _algo_class(experiment, method)
     if entry == "continue":
-        return cls.load(path, env=env, device="cpu")
-    model = cls.load(path, device="cpu")
+        return _load_model(cls, path, env=env)
+    model = _load_model(cls, path)
     if entry == "transfer":
         return transfer_to_env(model, env)
     if entry == "copy":
@@ -230,13 +232,11 @@ def _evaluate(
 
 
 def _write_json(path: Path, payload: Any) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(payload, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    write_json_atomic(path, payload, indent=2, sort_keys=True)
 
 
 def _read_json(path: Path) -> Any:
-    return json.loads(path.read_text())
+    return read_json(path, hint=f"delete it (or the run folder {path.parent}) to start the run again")
 
 
 CURVE_FIELDS = ("phase", "env_id", "frames", "total_frames", "success_rate", "ci_low", "ci_high", "mean_reward", "usage")
@@ -248,15 +248,27 @@ def _write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
     writer.writeheader()
     for row in rows:
         writer.writerow({k: json.dumps(row[k]) if k == "usage" else row[k] for k in CURVE_FIELDS})
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(buffer.getvalue())
-    os.replace(tmp, path)
+    write_text_atomic(path, buffer.getvalue())
 
 
 def _save_model(model: BaseAlgorithm, path: Path) -> None:
-    tmp = path.with_name(path.stem + ".tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+    save_atomic(path, model.save)
+
+
+def _load_model(cls: type[BaseAlgorithm], path: Path, **kwargs: Any) -> BaseAlgorithm:
+    """``cls.load(path, **kwargs)``; a checkpoint that cannot be read is one :class:`CorruptFileError` naming it."""
+    try:
+        return cls.load(path, device="cpu", **kwargs)
+    except Exception as error:
+        if not path.is_file():
+            raise
+        raise corrupt_file(path, error, f"delete the run folder {path.parent.parent} to start the run again") from error
+
+
+def _remove_temporaries(folder: Path) -> None:
+    """Remove the temporary files a killed writer left (``.<name>.<random>.tmp<suffix>``, :mod:`sb3_primitives.files`)."""
+    for path in [*folder.glob(".*.tmp*"), *(folder / CHECKPOINTS).glob(".*.tmp*")]:
+        path.unlink(missing_ok=True)
 
 
 def _git(*args: str) -> str | None:
@@ -364,6 +376,7 @@ def run_one(
     if (folder / "result.json").is_file():
         return _read_json(folder / "result.json")
     (folder / CHECKPOINTS).mkdir(parents=True, exist_ok=True)
+    _remove_temporaries(folder)
     _write_json(folder / "config.json", config)
     _write_json(folder / "versions.json", versions())
     state_path = folder / "state.json"
@@ -449,9 +462,8 @@ def _run_phases(
         while state["phase_frames"] < budget and not (phase.stop_at_threshold and reached()):
             chunk = state["chunk"]
             env, seed = _train_env(spec, index, chunk + 1)
-            model = _algo_class(experiment, METHODS[spec.method]).load(
-                folder / CHECKPOINTS / state["checkpoint"], env=env, device="cpu"
-            )
+            cls = _algo_class(experiment, METHODS[spec.method])
+            model = _load_model(cls, folder / CHECKPOINTS / state["checkpoint"], env=env)
             model.set_random_seed(seed)
             callback = _FramesBar(frames) if progress_bar and bars.has_tqdm() else None
             model.learn(
@@ -470,7 +482,7 @@ def _run_phases(
                 on_checkpoint(state)
         # the phase's end: its final model, zero-shot evaluations, its result
         final = folder / CHECKPOINTS / f"final_{phase.name}.zip"
-        model = _algo_class(experiment, METHODS[spec.method]).load(folder / CHECKPOINTS / state["checkpoint"], device="cpu")
+        model = _load_model(_algo_class(experiment, METHODS[spec.method]), folder / CHECKPOINTS / state["checkpoint"])
         zero_shot = {
             env_id: _evaluate(spec, model, index, env_id, target, progress_bar)
             for target, env_id in enumerate(phase.evaluate_on, 1)
@@ -495,9 +507,8 @@ def _run_phases(
             )
         )
         last_checkpoint = folder / CHECKPOINTS / state["checkpoint"]
-        tmp = final.with_name(final.stem + ".tmp.zip")
-        shutil.copyfile(last_checkpoint, tmp)  # copy, then the state, then delete: a crash in between redoes this end
-        os.replace(tmp, final)
+        # copy, then the state, then delete: a crash in between redoes this end
+        save_atomic(final, partial(shutil.copyfile, last_checkpoint))
         state.update(
             phase=index + 1, checkpoint=None, chunk=0, frames_done=state["frames_done"] + state["phase_frames"], phase_frames=0
         )
@@ -542,7 +553,7 @@ def _run_spec(spec: RunSpec, out: str, progress_bar: bool = False) -> dict[str, 
         return dict(folder=str(folder), status="skipped" if before == "finished" else "finished", before=before)
     except Exception as error:  # one run's crash loses nothing else
         folder.mkdir(parents=True, exist_ok=True)
-        (folder / "error.txt").write_text(traceback.format_exc())
+        write_text_atomic(folder / "error.txt", traceback.format_exc())
         return dict(folder=str(folder), status="failed", before=before, error=f"{type(error).__name__}: {error}")
 
 
@@ -571,7 +582,9 @@ def run_all(
         when ``progress_bar`` is on, so that the line goes above the bars)
     :param progress_bar: Show tqdm bars on stderr: the finished runs; with ``n_jobs=1`` also the running one's frames
         and evaluations (:func:`run_one`); nothing without tqdm
-    :return: One outcome per run (``folder``, ``status``: finished / skipped / failed, ``error``)
+    :return: One outcome per run (``folder``, ``status``: finished / skipped / failed, ``error``). With Ray, a run
+        whose task failed (raised, or its worker process died) is reported to ``progress`` with the status
+        ``"retrying"`` and run once more, from its last checkpoint; its outcome then has ``attempts=2``
     """
     backend = check_choice("backend", backend, BACKENDS)
     n_jobs = check_int("n_jobs", n_jobs, minimum=1)
@@ -594,8 +607,12 @@ def run_all(
         if failed:
             runs.set_postfix_str(f"{failed} failed")
 
+    def retrying(outcome: dict[str, Any]) -> None:
+        if progress is not None:
+            progress(dict(outcome, status="retrying"))
+
     with runs:
-        _run_specs(specs, out, n_jobs, backend, address, done, progress_bar)
+        _run_specs(specs, out, n_jobs, backend, address, done, progress_bar, retrying)
     order = {str(spec.folder(out)): i for i, spec in enumerate(specs)}
     return sorted(outcomes, key=lambda o: order[o["folder"]])
 
@@ -608,8 +625,9 @@ def _run_specs(
     address: str | None,
     done: Callable[[dict[str, Any]], None],
     progress_bar: bool,
+    retrying: Callable[[dict[str, Any]], None] | None = None,
 ) -> None:
-    """:func:`run_all`'s runs on its backend; ``done`` gets each outcome."""
+    """:func:`run_all`'s runs on its backend; ``done`` gets each outcome (Ray: ``retrying`` each first failure)."""
 
     if backend == "ray":
         try:
@@ -618,11 +636,24 @@ def _run_specs(
             raise OptionError("backend='ray' needs Ray: pip install 'sb3-primitives[ray]'") from error
         if not ray.is_initialized():
             ray.init(address=address, ignore_reinit_error=True)
-        task = ray.remote(num_cpus=1)(_run_spec)
-        pending = [task.remote(spec, out) for spec in specs]
+        # no Ray retries of its own: a failed run (its task raised, or its worker died) is reported, then retried once
+        task = ray.remote(num_cpus=1, max_retries=0)(_run_spec)
+        pending = {task.remote(spec, out): (spec, 0) for spec in specs}
         while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            done(ray.get(ready[0]))
+            [ref], _ = ray.wait(list(pending), num_returns=1)
+            spec, attempt = pending.pop(ref)
+            try:
+                outcome = ray.get(ref)
+            except Exception as error:  # the worker died (or Ray failed the task): the run's checkpoints are on disk
+                outcome = dict(
+                    folder=str(spec.folder(out)), status="failed", before=run_status(spec, out), error=_one_line(error)
+                )
+            if outcome["status"] == "failed" and attempt == 0:
+                if retrying is not None:
+                    retrying(outcome)
+                pending[task.remote(spec, out)] = (spec, 1)  # continues from the run's last checkpoint
+                continue
+            done(dict(outcome, attempts=attempt + 1))
     elif n_jobs == 1:
         for spec in specs:
             done(_run_spec(spec, out, progress_bar))
@@ -636,6 +667,16 @@ def _run_specs(
                 for future in futures:
                     future.cancel()
                 raise
+
+
+def _one_line(error: BaseException, limit: int = 300) -> str:
+    """:return: ``"Type: message"`` on one line (a Ray task's own error), at most ``limit`` characters."""
+    cause = getattr(error, "cause", None)  # ray.exceptions.RayTaskError: what the task raised
+    if isinstance(cause, BaseException):
+        error = cause
+    lines = str(error).strip().splitlines()
+    text = f"{type(error).__name__}: {lines[0] if lines else ''}"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _check_str(name: str, value: Any) -> str:

@@ -55,6 +55,7 @@ from sb3_primitives.checks import (
     check_int,
     check_optional,
 )
+from sb3_primitives.files import atomic_save
 from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
 from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
@@ -234,6 +235,9 @@ class MLSHPPO(OnPolicyAlgorithm):
             self._setup_model()
 
     # --- setup -----------------------------------------------------------------------------------------------------
+    #: SB3's ``save``, atomic (a temporary file in the same folder, then ``os.replace``: never half a model.zip)
+    save = atomic_save(OnPolicyAlgorithm.save)
+
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
         self.master_lr_schedule = FloatSchedule(self.master_learning_rate)

@@ -60,6 +60,7 @@ from sb3_primitives.checks import (
     check_int,
     check_optional,
 )
+from sb3_primitives.files import atomic_save
 from sb3_primitives.option_critic.buffers import (
     OPTION_ADVANTAGES,
     OptionDictRolloutBuffer,
@@ -209,6 +210,9 @@ class OptionCriticPPO(OnPolicyAlgorithm):
             )
         if _init_setup_model:
             self._setup_model()
+
+    #: SB3's ``save``, atomic (a temporary file in the same folder, then ``os.replace``: never half a model.zip)
+    save = atomic_save(OnPolicyAlgorithm.save)
 
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
