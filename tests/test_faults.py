@@ -2,6 +2,7 @@
 Ray task. Each test injects the fault and checks what is kept: the last saved files intact, a clear error naming the
 file / env / run, and a rerun that continues."""
 
+import dataclasses
 import errno
 import json
 import os
@@ -120,14 +121,17 @@ def test_disk_full_text_files_and_usage(tmp_path, monkeypatch):
     from sb3_primitives.usage import UsageEvaluation
 
     files.write_json_atomic(tmp_path / "result.json", {"a": 1})
-    usage = UsageEvaluation(alphas=np.full((4, 2), 0.5), chosen=np.zeros(4, dtype=np.int64))
-    usage.save(str(tmp_path / "usage_eval.npz"))
+
+    def usage(value):
+        return UsageEvaluation(**{field.name: np.full((4, 2), value) for field in dataclasses.fields(UsageEvaluation)})
+
+    usage(0.5).save(str(tmp_path / "usage_eval.npz"))
     before = {p.name: p.read_bytes() for p in tmp_path.iterdir()}
     monkeypatch.setattr(files.os, "fsync", disk_full)
     with pytest.raises(OSError, match=r"cannot write .*result\.json: No space left on device \(the previous file is kept\)"):
         files.write_json_atomic(tmp_path / "result.json", {"a": 2})
     with pytest.raises(OSError, match=r"usage_eval\.npz: No space left on device"):
-        UsageEvaluation(alphas=np.ones((4, 2)), chosen=np.ones(4, dtype=np.int64)).save(str(tmp_path / "usage_eval.npz"))
+        usage(1.0).save(str(tmp_path / "usage_eval.npz"))
     with pytest.raises(OSError, match=r"cannot write .*new\.txt: No space left on device \(no file was written\)"):
         files.write_text_atomic(tmp_path / "new.txt", "x")
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == before  # nothing else, no temporary file
@@ -137,15 +141,16 @@ def test_disk_full_during_a_run_then_resume(tmp_path, monkeypatch):
     [spec] = make_specs("bandits", ["primitives"], [0], TINY)
     whole = run_one(spec, tmp_path / "whole")
     folder = spec.folder(tmp_path / "cut")
+    kept = {}
 
     def fill_disk(state):
-        monkeypatch.setattr(zipfile.ZipFile, "writestr", disk_full)
+        kept.update({p: p.read_bytes() for p in folder.rglob("*") if p.is_file() and p.name != "timing.json"})
+        monkeypatch.setattr(files.os, "fsync", disk_full)
 
-    with pytest.raises(OSError, match=r"cannot write .*p0_c2\.zip: No space left on device"):
+    with pytest.raises(OSError, match=r"cannot write .*: No space left on device"):
         run_one(spec, tmp_path / "cut", on_checkpoint=fill_disk)
-    state = json.loads((folder / "state.json").read_text())
-    assert state["checkpoint"] == "p0_c1.zip" and run_status(spec, tmp_path / "cut") == "interrupted"
-    assert sorted(p.name for p in (folder / "checkpoints").iterdir()) == ["p0_c1.zip"]
+    assert all(path.read_bytes() == content for path, content in kept.items())  # the last state and checkpoint
+    assert run_status(spec, tmp_path / "cut") == "interrupted" and no_temporaries(folder)
     monkeypatch.undo()  # space again: the run continues from its last checkpoint
     assert run_one(spec, tmp_path / "cut") == whole
 
