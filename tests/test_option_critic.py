@@ -224,10 +224,13 @@ def test_box_actions_and_dict_observations():
 
 
 def test_unsupported_action_space_rejected():
-    from stable_baselines3.common.envs import IdentityEnvMultiDiscrete
+    from stable_baselines3.common.envs import IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 
-    with pytest.raises(AssertionError, match="action space"):  # SB3's supported_action_spaces check
+    # an OptionError (ValueError and TypeError) naming the argument, not SB3's bare assert (gone under python -O)
+    with pytest.raises(OptionError, match=r"action_space must be a gymnasium Discrete or Box space .* got MultiDiscrete"):
         OptionCriticPPO("MlpPolicy", IdentityEnvMultiDiscrete(3))
+    with pytest.raises(OptionError, match=r"action_space must be .* got MultiBinary"):
+        OptionCriticPPO("MlpPolicy", IdentityEnvMultiBinary(3), _init_setup_model=False)  # before the policy is built
 
 
 # ---------------------------------------------------------------------------------------- predict, save / load

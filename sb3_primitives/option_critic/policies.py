@@ -68,6 +68,16 @@ class OptionStep(NamedTuple):
     state_value: th.Tensor  # (B,) V_Omega(s_t)
 
 
+def check_action_space(action_space: spaces.Space) -> None:
+    """Option-Critic's action spaces: ``Discrete`` or a 1-D ``Box`` (else an :class:`OptionError` naming it)."""
+    if not isinstance(action_space, (spaces.Discrete, spaces.Box)):
+        raise OptionError(
+            f"action_space must be a gymnasium Discrete or Box space for Option-Critic, got {type(action_space).__name__}"
+        )
+    if isinstance(action_space, spaces.Box) and len(action_space.shape) != 1:
+        raise OptionError(f"action_space: a Box must be 1-D for Option-Critic, got shape {action_space.shape}")
+
+
 def _check_arch(name: str, value: Any) -> list[int]:
     if not isinstance(value, (list, tuple)) or any(
         isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1 for size in value
@@ -120,12 +130,7 @@ class OptionCriticPolicy(BasePolicy):
         optimizer_kwargs: dict[str, Any] | None = None,
         use_sde: bool = False,
     ) -> None:
-        if not isinstance(action_space, (spaces.Discrete, spaces.Box)):
-            raise OptionError(
-                f"action_space must be a gymnasium Discrete or Box space for Option-Critic, got {type(action_space).__name__}"
-            )
-        if isinstance(action_space, spaces.Box) and len(action_space.shape) != 1:
-            raise OptionError(f"action_space: a Box must be 1-D for Option-Critic, got shape {action_space.shape}")
+        check_action_space(action_space)
         if check_bool("use_sde", use_sde):
             raise OptionError("use_sde must be False: gSDE is not supported by the Option-Critic policy")
         if optimizer_kwargs is None:

@@ -71,6 +71,7 @@ from sb3_primitives.option_critic.policies import (
     OptionCriticCnnPolicy,
     OptionCriticMultiInputPolicy,
     OptionCriticPolicy,
+    check_action_space,
 )
 from sb3_primitives.vec_env import step_env
 
@@ -202,8 +203,11 @@ class OptionCriticPPO(OnPolicyAlgorithm):
             device=device,
             seed=seed,
             _init_setup_model=False,
-            supported_action_spaces=(spaces.Box, spaces.Discrete),
         )
+        # (SB3's supported_action_spaces check is a bare assert; no action space yet when load builds without an env)
+        action_space = getattr(self, "action_space", None)
+        if action_space is not None:
+            check_action_space(action_space)
         if self.env is not None and self.normalize_advantage and self.env.num_envs * self.n_steps < 2:
             raise OptionError(
                 f"n_steps * n_envs must be > 1 with normalize_advantage, got {self.n_steps} * {self.env.num_envs}"
