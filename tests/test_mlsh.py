@@ -218,6 +218,43 @@ def test_bad_predict_state_and_spaces():
         _model(n_steps=12)
 
 
+class _ActionSpaceEnv(gym.Env):
+    """Random Box observations; records each action the env is given (episodes of 8 steps)."""
+
+    def __init__(self, action_space: gym.spaces.Space):
+        self.observation_space = gym.spaces.Box(-1, 1, (3,), dtype=np.float32)
+        self.action_space, self.actions, self.t = action_space, [], 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.observation_space.sample(), {}
+
+    def step(self, action):
+        self.actions.append(np.asarray(action))
+        self.t += 1
+        return self.observation_space.sample(), float(self.np_random.random()), False, self.t >= 8, {}
+
+
+@pytest.mark.parametrize(
+    "action_space",
+    [gym.spaces.MultiBinary(3), gym.spaces.Box(-1, 1, (2, 3), dtype=np.float32)],
+    ids=["MultiBinary", "Box2D"],
+)
+def test_multibinary_and_2d_box_actions(action_space):
+    """MultiBinary actions (stored as int8) reach the Bernoulli log-prob as floats, and a 2-D Box's flattened Gaussian
+    sample reaches the env in the action shape (it crashed on both, or stepped with a flat action)."""
+    env = _ActionSpaceEnv(action_space)
+    model = _model(make_vec_env(lambda: env, n_envs=1), n_steps=8, batch_size=4, master_batch_size=2, macro_duration=4)
+    before = _flat(model.policy.subpolicy_parameters())
+    model.learn(16)  # the master-only warm-up, then a joint update
+    assert not th.equal(before, _flat(model.policy.subpolicy_parameters()))
+    assert all(th.isfinite(p).all() for p in model.policy.parameters())
+    assert all(a.shape == action_space.shape and action_space.contains(a.astype(action_space.dtype)) for a in env.actions)
+    actions, _ = model.predict(np.zeros((2, 3), dtype=np.float32), deterministic=True)
+    assert actions.shape == (2, *action_space.shape)
+
+
 def test_bandits_task_interface():
     env = MovingBanditsEnv(task=1)
     assert env.num_tasks == 2

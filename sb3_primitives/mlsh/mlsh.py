@@ -360,6 +360,8 @@ class MLSHPPO(OnPolicyAlgorithm):
 
             clipped_actions = actions
             if isinstance(self.action_space, spaces.Box):
+                # the Gaussian is over the flattened action: the env gets its shape (a 2-D Box), the buffer flattens it
+                actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
             check_finite_actions(clipped_actions, n_steps, "MLSHPPO")

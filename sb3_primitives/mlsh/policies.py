@@ -296,6 +296,8 @@ class MLSHPolicy(BasePolicy):
         params, values = self.subpolicy_forward(obs)
         dist = self._sub_distribution(params, chosen)
         values = values[chosen, th.arange(values.shape[1], device=values.device)]
+        if isinstance(self.action_space, spaces.MultiBinary):
+            actions = actions.float()  # the buffer keeps the space's int8: torch's Bernoulli wants floats
         return values, dist.log_prob(actions), dist.entropy()
 
     # --- acting ----------------------------------------------------------------------------------------------------
