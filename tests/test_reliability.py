@@ -1,6 +1,7 @@
 """Reliability (issue 15): no silent NaN, train / eval modes that reach every submodule, bad inputs refused clearly,
 2-D Box actions and empty batches as in stock SB3, and a property-style run over random spaces."""
 
+import pickle
 import subprocess
 import sys
 
@@ -18,10 +19,13 @@ from sb3_primitives import (
     PPO,
     InfoBottleneckEnsemblePolicy,
     OptionCriticPPO,
+    RecurrentInfoBottleneckEnsemblePolicy,
     RecurrentPrimitivesA2C,
     RecurrentPrimitivesPPO,
 )
 from sb3_primitives.checks import OptionError
+from sb3_primitives.mlsh import MLSHPolicy
+from sb3_primitives.option_critic import OptionCriticPolicy
 from sb3_primitives.usage import usage_statistics
 
 
@@ -45,9 +49,10 @@ class SpaceEnv(gym.Env):
         return self._obs(), {}
 
     def step(self, action):
-        assert self.action_space.contains(np.asarray(action, dtype=self.action_space.dtype)) or isinstance(
-            self.action_space, spaces.Box
-        ), action
+        if isinstance(self.action_space, spaces.Box):  # (NaN actions are the algorithms' to catch: the shape only)
+            assert np.shape(action) == self.action_space.shape, action
+        else:
+            assert self.action_space.contains(np.asarray(action, dtype=self.action_space.dtype)), action
         self.t += 1
         self.n += 1
         reward = float(np.random.rand())
@@ -216,62 +221,159 @@ def test_numpy_scalars_accepted():
     assert model.beta_ind == 0.5 and model.policy.n_primitives == 2 and model.policy.decoder_net_arch == [4]
 
 
-# --- property-style: random spaces ------------------------------------------------------------------------------------------
-def random_spaces(rng: np.random.Generator) -> tuple[spaces.Space, spaces.Space]:
-    action = [
-        spaces.Discrete(int(rng.integers(2, 5))),
-        spaces.MultiDiscrete(rng.integers(2, 4, size=int(rng.integers(1, 3)))),
-        spaces.MultiBinary(int(rng.integers(1, 4))),
-        spaces.Box(-1, 1, tuple(int(n) for n in rng.integers(1, 3, size=int(rng.integers(1, 3)))), dtype=np.float32),
-    ][int(rng.integers(4))]
-    obs_kind = int(rng.integers(3))
-    if obs_kind == 0:
+# --- property-style: random spaces, every algorithm ---------------------------------------------------------------------
+ACTION_KINDS = ("Discrete", "MultiDiscrete", "MultiBinary", "Box", "Box2D")
+OBS_KINDS = ("Box", "Dict", "Image")
+
+
+def random_spaces(rng: np.random.Generator, action_kind: str, obs_kind: str) -> tuple[spaces.Space, spaces.Space]:
+    """A random observation / action space of the given kinds (random sizes and shapes within each kind)."""
+    action = {
+        "Discrete": lambda: spaces.Discrete(int(rng.integers(2, 5))),
+        "MultiDiscrete": lambda: spaces.MultiDiscrete(rng.integers(2, 4, size=int(rng.integers(1, 3)))),
+        "MultiBinary": lambda: spaces.MultiBinary(int(rng.integers(1, 4))),
+        "Box": lambda: spaces.Box(-1, 1, (int(rng.integers(1, 4)),), dtype=np.float32),
+        "Box2D": lambda: spaces.Box(-1, 1, tuple(int(n) for n in rng.integers(1, 3, size=2)), dtype=np.float32),
+    }[action_kind]()
+    if obs_kind == "Box":
         obs = spaces.Box(-2, 2, tuple(int(n) for n in rng.integers(1, 4, size=int(rng.integers(1, 3)))), dtype=np.float32)
-    elif obs_kind == 1:
+    elif obs_kind == "Dict":
         obs = spaces.Dict({"a": spaces.Box(-1, 1, (2,), dtype=np.float32), "b": spaces.Discrete(3)})
     else:
         obs = spaces.Box(0, 255, (36, 36, 1), dtype=np.uint8)
     return obs, action
 
 
-PROPERTY_SCRIPT = """
-import sys, numpy as np
-from sb3_primitives import PPO, A2C
-algo = {"PPO": PPO, "A2C": A2C}[sys.argv[1]]
-model = algo.load(sys.argv[2])
-obs = np.load(sys.argv[3], allow_pickle=True).item()
-np.save(sys.argv[4], model.predict(obs["x"], deterministic=True)[0])
+# What each algorithm refuses, and the error: everything else must train, stay finite and reload.
+REFUSED = {
+    OptionCriticPPO: {
+        "MultiDiscrete": "action_space must be a gymnasium Discrete or Box space for Option-Critic, got MultiDiscrete",
+        "MultiBinary": "action_space must be a gymnasium Discrete or Box space for Option-Critic, got MultiBinary",
+        "Box2D": r"action_space: a Box must be 1-D for Option-Critic, got shape \(",
+    },
+    MLSHPPO: {"Dict": "MLSHPPO supports Box, Discrete, MultiDiscrete and MultiBinary observations, not Dict"},
+}
+POLICY_CLASSES = {
+    PPO: InfoBottleneckEnsemblePolicy,
+    A2C: InfoBottleneckEnsemblePolicy,
+    RecurrentPrimitivesPPO: RecurrentInfoBottleneckEnsemblePolicy,
+    RecurrentPrimitivesA2C: RecurrentInfoBottleneckEnsemblePolicy,
+    OptionCriticPPO: OptionCriticPolicy,
+    MLSHPPO: MLSHPolicy,
+}
+
+# A process that only loads models and predicts (started once per module: importing torch costs seconds): each
+# request is "<algorithm> <model.zip> <steps.pkl> <out.pkl>", each step (obs, state, episode_start) predicted from the
+# given state, so a reloaded recurrent / option / sub-policy state is compared step by step.
+RELOAD_SCRIPT = """
+import pickle, sys, traceback
+import sb3_primitives
+for line in sys.stdin:
+    try:
+        name, model_path, steps_path, out_path = line.rstrip("\\n").split("\\t")
+        model = getattr(sb3_primitives, name).load(model_path)
+        with open(steps_path, "rb") as f:
+            steps = pickle.load(f)
+        out = [model.predict(x, state=state, episode_start=start, deterministic=True) for x, state, start in steps]
+        with open(out_path, "wb") as f:
+            pickle.dump(out, f)
+        print("ok", flush=True)
+    except Exception:
+        print(repr(traceback.format_exc()), flush=True)
 """
 
 
-@pytest.mark.parametrize("seed", range(8))
-def test_random_spaces_train_finite_and_reload(seed, tmp_path):
-    rng = np.random.default_rng(seed)
-    obs_space, action_space = random_spaces(rng)
-    algo = [PPO, A2C][seed % 2]
+@pytest.fixture(scope="module")
+def reload_predict():
+    worker = subprocess.Popen([sys.executable, "-c", RELOAD_SCRIPT], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+
+    def run(name: str, model_path, steps: list, tmp_path) -> list:
+        with open(tmp_path / "steps.pkl", "wb") as f:
+            pickle.dump(steps, f)
+        assert worker.stdin is not None and worker.stdout is not None and worker.poll() is None
+        worker.stdin.write("\t".join([name, str(model_path), str(tmp_path / "steps.pkl"), str(tmp_path / "out.pkl")]) + "\n")
+        worker.stdin.flush()
+        answer = worker.stdout.readline().strip()
+        assert answer == "ok", f"reload in a fresh process failed: {answer}"
+        with open(tmp_path / "out.pkl", "rb") as f:
+            return pickle.load(f)
+
+    yield run
+    assert worker.stdin is not None
+    worker.stdin.close()
+    worker.wait(timeout=60)
+
+
+def _assert_state_equal(a, b) -> None:
+    assert (a is None) == (b is None)
+    if a is not None:
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def _property_model(algo, seed: int, obs_space: spaces.Space, action_space: spaces.Space, rng: np.random.Generator):
+    """The algorithm with the least it needs to train in a few seconds: tiny rollouts and networks."""
     image = obs_space.dtype == np.uint8
     policy = {spaces.Dict: "MultiInputPolicy"}.get(type(obs_space), "CnnPolicy" if image else "MlpPolicy")
     env = SpaceEnv(obs_space, action_space)
-    kwargs = dict(n_steps=16, batch_size=8, n_epochs=2) if algo is PPO else dict(n_steps=8)
-    policy_kwargs = dict(n_primitives=int(rng.integers(1, 4)), selection=["mixture", "sample", "argmax"][seed % 3])
+    if algo in PPO_LIKE:
+        kwargs = dict(n_steps=16, batch_size=8, n_epochs=2)
+    else:
+        kwargs = dict(n_steps=8)
+    if algo is MLSHPPO:  # two rollouts: the master-only warm-up, then the joint update
+        policy = "MlpPolicy"  # (its only policy: images are flattened)
+        kwargs.update(macro_duration=4, warmup_time=1, train_time=1, master_batch_size=4)
+        policy_kwargs = dict(n_subpolicies=int(rng.integers(1, 4)), net_arch=[16], master_net_arch=[16])
+    elif algo is OptionCriticPPO:
+        option_policy = ["softmax", "epsilon_greedy"][seed % 2]
+        policy_kwargs = dict(n_options=int(rng.integers(1, 4)), option_policy=option_policy, net_arch=[16])
+    else:
+        policy_kwargs = dict(n_primitives=int(rng.integers(1, 4)), selection=["mixture", "sample", "argmax"][seed % 3])
+        if algo in (RecurrentPrimitivesPPO, RecurrentPrimitivesA2C):
+            policy_kwargs.update(rnn_type=["gru", "lstm"][seed % 2], rnn_hidden_size=8)
     if policy == "CnnPolicy":
         policy_kwargs["features_extractor_kwargs"] = dict(features_dim=16)
-    model = algo(policy, env, seed=seed, policy_kwargs=policy_kwargs, **kwargs)
+    return algo(policy, env, seed=seed, policy_kwargs=policy_kwargs, **kwargs)
+
+
+@pytest.mark.parametrize("obs_kind", OBS_KINDS)
+@pytest.mark.parametrize("action_kind", ACTION_KINDS)
+@pytest.mark.parametrize("algo", ALGOS, ids=lambda algo: algo.__name__)
+def test_random_spaces_train_finite_and_reload(algo, action_kind, obs_kind, tmp_path, reload_predict):
+    """Every algorithm x every kind of action and observation space (random sizes): a space it supports trains with
+    finite parameters and predicts the same after a reload in another process (from the same recurrent / option
+    states); a space it does not support is refused when the model is built, with an error naming it."""
+    seed = 100 * ALGOS.index(algo) + 10 * ACTION_KINDS.index(action_kind) + OBS_KINDS.index(obs_kind)
+    rng = np.random.default_rng(seed)
+    obs_space, action_space = random_spaces(rng, action_kind, obs_kind)
+    refused = REFUSED.get(algo, {})
+    match = refused.get(action_kind, refused.get(obs_kind))
+    if match is not None:
+        with pytest.raises(OptionError, match=match):
+            _property_model(algo, seed, obs_space, action_space, rng)
+        return
+    model = _property_model(algo, seed, obs_space, action_space, rng)
     model.learn(32)
+    assert model.num_timesteps == 32
     assert all(th.isfinite(p).all() for p in model.policy.parameters())
-    assert isinstance(model.policy, InfoBottleneckEnsemblePolicy)
+    assert isinstance(model.policy, POLICY_CLASSES[algo])
     obs_space.seed(seed)
     batch = [obs_space.sample() for _ in range(4)]
     x = {k: np.stack([b[k] for b in batch]) for k in batch[0]} if isinstance(obs_space, spaces.Dict) else np.stack(batch)
-    actions, _ = model.predict(x, deterministic=True)
-    assert actions.shape == (4, *action_space.shape)
+    # a few steps from the start (state None), carrying the state: the recurrent, option and sub-policy states move on
+    steps, outputs, state = [], [], None
+    for t in range(3):
+        start = np.array([t == 0, False, t == 2, False])
+        steps.append((x, state, start))
+        actions, state = model.predict(x, state=state, episode_start=start, deterministic=True)
+        assert actions.shape == (4, *action_space.shape)
+        assert all(action_space.contains(np.asarray(a, dtype=action_space.dtype)) for a in actions)
+        outputs.append((actions, state))
     single, _ = model.predict(batch[0])
     assert single.shape == action_space.shape
     model.save(tmp_path / "model.zip")
-    np.save(tmp_path / "obs.npy", {"x": x}, allow_pickle=True)
-    subprocess.run(
-        [sys.executable, "-c", PROPERTY_SCRIPT, type(model).__name__.replace("Primitives", ""), str(tmp_path / "model.zip"),
-         str(tmp_path / "obs.npy"), str(tmp_path / "actions.npy")],
-        check=True,
-    )  # fmt: skip
-    np.testing.assert_array_equal(np.load(tmp_path / "actions.npy"), actions)
+    reloaded = reload_predict(type(model).__name__, tmp_path / "model.zip", steps, tmp_path)
+    for (actions, state), (actions_again, state_again) in zip(outputs, reloaded, strict=True):
+        np.testing.assert_array_equal(actions_again, actions)
+        _assert_state_equal(state_again, state)
