@@ -498,12 +498,30 @@ class PrimitiveEnsemble(nn.Module):
         k = self.n_primitives
         if pi_in is vf_in and pi_in.dim() == 2:
             latent = self.trunk(pi_in)  # one (B, F) for all 2K rows
+        elif pi_in is vf_in and pi_in.shape[0] == k and len(self.trunk) > 0:
+            latent = self._shared_input_trunks(pi_in)
         else:
             latent = self.trunk(th.cat([self._expand(pi_in), self._expand(vf_in)]))
         if latent.shape[0] == 1:  # no hidden layer, 2-D input: one (B, F) for all
             latent = latent.expand(2 * k, -1, -1)
         pi, vf = latent.split(k)  # split: its backward is one cat (two slices would zero-fill two full gradients)
         return pi, vf
+
+    def _shared_input_trunks(self, features: th.Tensor) -> th.Tensor:
+        """
+        The fused trunks when primitive k's policy and value trunks read the same features ``(K, B, F)``: the first
+        layer as one matmul per primitive into ``[pi | vf]`` (its weights regrouped), not on the features copied twice.
+
+        :return: ``(2K, B, H)``, as ``self.trunk(th.cat([features, features]))``
+        """
+        k, first = self.n_primitives, self.trunk[0]
+        f, h = first.in_features, first.out_features
+        weight = first.weight.view(2, k, f, h).permute(1, 2, 0, 3).reshape(k, f, 2 * h)
+        bias = first.bias.view(2, k, 1, h).permute(1, 2, 0, 3).reshape(k, 1, 2 * h)
+        hidden = th.baddbmm(bias, features, weight).view(k, -1, 2, h).permute(2, 0, 1, 3).reshape(2 * k, -1, h)
+        for module in list(self.trunk)[1:]:
+            hidden = module(hidden)
+        return hidden
 
     def _value_trunk(self, vf_in: th.Tensor, mean: th.Tensor | None) -> th.Tensor:
         """:return: the value trunks' outputs ``(K, B, H)`` (unfused trunks; ``mean`` ``(K, B, d)`` for the latent input)."""

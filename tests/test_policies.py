@@ -435,6 +435,25 @@ def test_extractor_layouts(share_features_extractor: bool, share_primitive_trunk
     model.learn(32)
 
 
+def test_fused_trunks_shared_input_same_as_copied_input():
+    """Per-primitive features read by both trunks: the regrouped first layer gives the copied input's outputs and
+    gradients."""
+    env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=True)
+    kwargs = dict(n_primitives=3, net_arch=[16, 16])
+    ensemble = PPO("CnnPolicy", env, n_steps=16, batch_size=16, policy_kwargs=kwargs).policy.ensemble
+    assert ensemble.fused_trunks and ensemble.n_copies == 1
+    features = th.randn(3, 5, ensemble.features_dim, requires_grad=True)
+    copied = features.detach().clone().requires_grad_(True)
+    fast = th.cat(ensemble._fused_trunks(features, features))
+    slow = ensemble.trunk(th.cat([copied, copied]))
+    th.testing.assert_close(fast, slow)
+    weights = th.randn_like(fast)
+    grads = th.autograd.grad((fast * weights).sum(), [features, ensemble.trunk[0].weight, ensemble.trunk[0].bias])
+    expected = th.autograd.grad((slow * weights).sum(), [copied, ensemble.trunk[0].weight, ensemble.trunk[0].bias])
+    for grad, reference in zip(grads, expected):
+        th.testing.assert_close(grad, reference)
+
+
 def test_extractor_instances_are_independent():
     """Each primitive owns its extractor: different initial weights, different features."""
     env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=True)
