@@ -15,8 +15,21 @@ mode          action                              log-prob
 Entropy: a mixture of categoricals is a categorical, so its entropy is exact. Other mixtures have none in closed
 form; this package uses the concavity lower bound ``sum_k alpha_k H(pi_k)`` (differentiable, never above the true
 entropy). ``sample`` with a stored k uses the exact entropy of the pair (k, a): ``H(alpha) + sum_k alpha_k H(pi_k)``.
+
+Deterministic actions (``act(deterministic=True)``) of a Box action space follow ``deterministic_action``:
+
+============  =================================================================================================
+rule          action
+============  =================================================================================================
+``argmax``    the mean ``mu_k`` of the primitive ``k = argmax alpha`` (the only rule of the other action spaces)
+``mean``      the mixture's mean ``sum_k alpha_k mu_k``
+``mode``      the mixture's mode, searched by ``MODE_ITERATIONS`` mean-shift steps from every ``mu_k``
+============  =================================================================================================
+
+With ``selection="argmax"`` the acting law is ``pi_{argmax alpha}`` alone, so every rule gives its mean.
 """
 
+import math
 from typing import TypeVar
 
 import torch as th
@@ -29,6 +42,8 @@ from stable_baselines3.common.distributions import (
 )
 
 SELECTION_MODES = ("mixture", "sample", "argmax")
+DETERMINISTIC_ACTIONS = ("argmax", "mean", "mode")
+MODE_ITERATIONS = 10  # mean-shift steps of the "mode" rule, from each component mean
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
 SelfPrimitiveMixture = TypeVar("SelfPrimitiveMixture", bound="PrimitiveMixtureDistribution")
@@ -67,14 +82,20 @@ class PrimitiveMixtureDistribution(Distribution):
 
     :param action_space: The environment's action space
     :param selection: ``"mixture"``, ``"sample"`` or ``"argmax"``
+    :param deterministic_action: The deterministic action of a Box action space: ``"argmax"`` (the mean of the
+        primitive with the largest alpha), ``"mean"`` (the mixture's mean) or ``"mode"`` (the mixture's mode; see
+        :meth:`mixture_mode`). Other action spaces always use ``"argmax"`` (the acting primitive's mode)
     """
 
-    def __init__(self, action_space: spaces.Space, selection: str = "mixture") -> None:
+    def __init__(self, action_space: spaces.Space, selection: str = "mixture", deterministic_action: str = "argmax") -> None:
         super().__init__()
         if selection not in SELECTION_MODES:
             raise ValueError(f"selection must be one of {SELECTION_MODES}, got {selection!r}")
+        if deterministic_action not in DETERMINISTIC_ACTIONS:
+            raise ValueError(f"deterministic_action must be one of {DETERMINISTIC_ACTIONS}, got {deterministic_action!r}")
         self.action_space = action_space
         self.selection = selection
+        self.deterministic_action = deterministic_action
         self.base: Distribution = make_proba_distribution(action_space)
         self.is_categorical = isinstance(self.base, CategoricalDistribution)
         assert action_space.shape is not None  # make_proba_distribution took it: Box, Discrete, MultiDiscrete, MultiBinary
@@ -198,13 +219,71 @@ class PrimitiveMixtureDistribution(Distribution):
             return lower_bound - (alpha * self.log_alpha).sum(-1)  # H(k, a) = H(alpha) + sum_k alpha_k H(pi_k)
         return lower_bound
 
+    # --- deterministic actions of a Gaussian mixture (Box) ------------------------------------------------------------
+    def _gaussian_components(self) -> tuple[th.Tensor, th.Tensor]:
+        """:return: the primitives' Gaussian means and standard deviations, each ``(batch, K, action_dim)``."""
+        normal = self.base.distribution
+        shape = (self.batch_size, self.n_primitives, -1)
+        return normal.mean.reshape(shape), normal.stddev.reshape(shape)
+
+    def mixture_log_density(self, points: th.Tensor) -> th.Tensor:
+        """
+        :param points: Flat actions ``(batch, C, action_dim)``
+        :return: ``log alpha_j + log N(x_c; mu_j, sigma_j)`` for every point c and primitive j, ``(batch, C, K)``
+            (their logsumexp over the last axis is the mixture's log-density)
+        """
+        means, stds = self._gaussian_components()
+        scaled = (points.unsqueeze(2) - means.unsqueeze(1)) / stds.unsqueeze(1)
+        log_normal = (-0.5 * scaled.pow(2) - stds.log().unsqueeze(1) - 0.5 * math.log(2 * math.pi)).sum(-1)
+        return self.log_alpha.unsqueeze(1) + log_normal
+
+    def mixture_mean(self) -> th.Tensor:
+        """:return: the mixture's mean ``sum_k alpha_k mu_k``, ``(batch, action_dim)`` (Box)."""
+        means, _ = self._gaussian_components()
+        return (self.log_alpha.exp().unsqueeze(-1) * means).sum(1)
+
+    def mixture_mode(self, n_iterations: int = MODE_ITERATIONS) -> th.Tensor:
+        """
+        The mixture's mode (Box), searched from every component mean by the fixed-point (mean-shift) iteration of a
+        Gaussian mixture: ``x <- (sum_j w_j(x) / sigma_j^2)^-1 sum_j w_j(x) mu_j / sigma_j^2`` per dimension, with the
+        responsibilities ``w_j(x)`` proportional to ``alpha_j N(x; mu_j, sigma_j)``. Of all the points visited
+        (the K means included) the one with the highest mixture density is returned, so the result is never less
+        dense than the best component mean; ``n_iterations=0`` is that component mean.
+
+        :param n_iterations: Mean-shift steps from each component mean
+        :return: ``(batch, action_dim)``
+        """
+        means, stds = self._gaussian_components()
+        precision = stds.pow(-2).unsqueeze(1)  # (B, 1, K, D)
+        weighted_means = precision * means.unsqueeze(1)
+        points, visited = means, [means]
+        for _ in range(n_iterations):
+            weights = th.softmax(self.mixture_log_density(points), dim=-1).unsqueeze(-1)  # (B, C, K, 1)
+            points = (weights * weighted_means).sum(2) / (weights * precision).sum(2)
+            visited.append(points)
+        candidates = th.cat(visited, dim=1)  # (B, K * (n_iterations + 1), D)
+        best = th.logsumexp(self.mixture_log_density(candidates), dim=-1).argmax(-1)
+        return self.gather_primitive(candidates, best)
+
     def act(self, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         """
         Select a primitive and let it act (the distribution is not changed).
 
-        :param deterministic: ``argmax alpha`` and the primitive's mode
+        Deterministic with a Box action space and ``deterministic_action`` ``"mean"`` or ``"mode"`` (and a
+        ``mixture`` / ``sample`` selection): the mixture's mean or mode; the acting primitive returned is still
+        ``argmax alpha`` (the action is not one primitive's).
+
+        :param deterministic: ``argmax alpha`` and the primitive's mode (Box: see ``deterministic_action``)
         :return: the actions ``(batch, *action_shape)`` and the acting primitive ``(batch,)``
         """
+        if (
+            deterministic
+            and self.deterministic_action != "argmax"
+            and self.selection != "argmax"
+            and isinstance(self.base, DiagGaussianDistribution)
+        ):
+            actions = self.mixture_mean() if self.deterministic_action == "mean" else self.mixture_mode()
+            return actions.reshape(self.batch_size, *self.action_shape), self.log_alpha.argmax(-1)
         if self.is_categorical and not deterministic and self.selection != "argmax":
             # (k, a) ~ alpha_k pi_k(a) in one draw over the K * n joint outcomes (same law as k ~ alpha, a ~ pi_k)
             n = self.logits.shape[-1]
@@ -231,7 +310,7 @@ class PrimitiveMixtureDistribution(Distribution):
         return self.get_actions(deterministic=False)
 
     def mode(self) -> th.Tensor:
-        """The most informed primitive (``argmax alpha``) acts with its own mode."""
+        """The deterministic action: the most informed primitive's mode (Box: as ``deterministic_action`` says)."""
         return self.get_actions(deterministic=True)
 
     def actions_from_params(self, *args, deterministic: bool = False, **kwargs) -> th.Tensor:
@@ -243,4 +322,12 @@ class PrimitiveMixtureDistribution(Distribution):
         return actions, self.log_prob(actions)
 
 
-__all__ = ["LOG_STD_MAX", "LOG_STD_MIN", "SELECTION_MODES", "PrimitiveMixtureDistribution", "n_action_params"]
+__all__ = [
+    "DETERMINISTIC_ACTIONS",
+    "LOG_STD_MAX",
+    "LOG_STD_MIN",
+    "MODE_ITERATIONS",
+    "SELECTION_MODES",
+    "PrimitiveMixtureDistribution",
+    "n_action_params",
+]

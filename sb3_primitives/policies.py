@@ -30,7 +30,12 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_int_list
-from sb3_primitives.distributions import SELECTION_MODES, PrimitiveMixtureDistribution, n_action_params
+from sb3_primitives.distributions import (
+    DETERMINISTIC_ACTIONS,
+    SELECTION_MODES,
+    PrimitiveMixtureDistribution,
+    n_action_params,
+)
 from sb3_primitives.ensemble import (
     ENCODER_LOG_STD_CLAMPS,
     ENCODER_LOG_STD_MAX,
@@ -189,6 +194,15 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         progress) over which the target falls linearly from ``ln K`` (uniform alpha) to ``target_alpha_entropy``
     :param encoder_log_std_clamp: ``"hard"`` (the log-std is clamped at ``encoder_log_std_max``: above it no
         gradient reaches the encoder's log-std layer) or ``"soft"`` (``max - softplus(max - raw)``)
+    :param selection_gradient: ``"full"`` or ``"encoder"``: what the selection's gradient reaches (``PrimitiveEnsemble``)
+    :param deterministic_action: The deterministic action (``predict(deterministic=True)``, ``act``) of a Box action
+        space: ``"argmax"`` (default: the Gaussian mean of the primitive with the largest alpha), ``"mean"`` (the
+        mixture's mean ``sum_k alpha_k mu_k``) or ``"mode"`` (the mixture's mode: mean-shift from every ``mu_k``,
+        the densest point visited; ``PrimitiveMixtureDistribution.mixture_mode``). The encoder is noise-free
+        (``z = mu``) under every rule, and the acting primitive reported is ``argmax alpha`` under every rule. With
+        ``selection="argmax"`` every rule is ``"argmax"`` (the acting law is that primitive's alone); Discrete,
+        MultiDiscrete and MultiBinary action spaces always use ``"argmax"`` (the option is accepted and ignored there;
+        docs/DESIGN.md §1)
     """
 
     recurrent: bool = False  # RecurrentInfoBottleneckEnsemblePolicy: True
@@ -229,6 +243,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         target_alpha_entropy_warmup: float = 0.0,
         encoder_log_std_clamp: str = "hard",
         selection_gradient: str = "full",
+        deterministic_action: str = "argmax",
     ):
         # Attributes used by _build, which ActorCriticPolicy.__init__ calls: set them first.
         self.n_primitives = check_int("n_primitives", n_primitives, minimum=1)
@@ -237,6 +252,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         self.latent_dim = check_int("latent_dim", latent_dim, minimum=1) if latent_dim is not None else 0
         self.information_cost = check_choice("information_cost", information_cost, INFORMATION_COSTS)
         self.selection = check_choice("selection", selection, SELECTION_MODES)
+        self.deterministic_action = check_choice("deterministic_action", deterministic_action, DETERMINISTIC_ACTIONS)
         self.gating = check_choice("gating", gating, GATING_MODES)
         if temperature == "auto":
             self.temperature: float | str = "auto"
@@ -326,6 +342,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
                 target_alpha_entropy_warmup=self.target_alpha_entropy_warmup,
                 encoder_log_std_clamp=self.encoder_log_std_clamp,
                 selection_gradient=self.selection_gradient,
+                deterministic_action=self.deterministic_action,
             )
         )
         return data
@@ -385,7 +402,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             self._modules.pop(name, None)
             self.__dict__.pop("_sb3_" + name, None)
         self.features_dim = self.ensemble.features_dim
-        self.action_dist = PrimitiveMixtureDistribution(self.action_space, self.selection)
+        self.action_dist = PrimitiveMixtureDistribution(self.action_space, self.selection, self.deterministic_action)
         self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
 
     # SB3's attribute names for the extractors (features_extractor, pi_ / vf_features_extractor) are properties
@@ -452,7 +469,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         :return: A new distribution object (never shared between calls)
         """
         log_std = self.ensemble.log_std if isinstance(self.action_space, spaces.Box) else None
-        return PrimitiveMixtureDistribution(self.action_space, self.selection).proba_distribution(
+        distribution = PrimitiveMixtureDistribution(self.action_space, self.selection, self.deterministic_action)
+        return distribution.proba_distribution(
             outputs.action_params, outputs.log_alpha, log_std, chosen=chosen
         )
 
@@ -491,7 +509,8 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         """
         The one way the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 
-        Deterministic: ``z = mu``, the most informed primitive (``argmax alpha``) acts with its mode. Otherwise fresh
+        Deterministic: ``z = mu``, the most informed primitive (``argmax alpha``) acts with its mode (Box: the rule
+        ``deterministic_action``, the mixture's mean or mode; ``chosen`` is still ``argmax alpha``). Otherwise fresh
         encoder noise, a primitive selected as in training (mixture / sample / argmax) and a sampled action.
 
         :param obs: Observation tensor (or dict of tensors), batch first
@@ -602,7 +621,7 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         return self.distribution_from_outputs(self.primitive_forward(obs, None, with_values=False))
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Deterministic: ``z = mu``, the most informed primitive acts with its mode. Else: noise, selection, sample."""
+        """Deterministic: ``z = mu`` and ``deterministic_action``'s rule (:meth:`act`). Else: noise, selection, sample."""
         return self.act(observation, deterministic=deterministic).actions
 
     def predict_primitive(
