@@ -50,7 +50,7 @@ def test_load_v0_2_0_model(algo, key, tmp_path):
     expected = json.loads((DATA / "v0_2_0_expected.json").read_text())[key]
     model = algo.load(DATA / f"{key}_v0_2_0.zip")
     assert model.policy.encoder_mean == "linear" and model.policy.information_cost == "sum"
-    assert model.policy.encoder_log_std_max == 2.0
+    assert model.policy.encoder_log_std_max == 2.0 and model.policy.deterministic_action == "argmax"
     obs = np.asarray(expected["obs"], dtype=np.float32)
     actions, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actions, np.asarray(expected["actions"]), rtol=1e-5, atol=1e-6)
@@ -72,6 +72,7 @@ def test_load_v0_3_0_model(tmp_path):
     expected = json.loads((DATA / "v0_3_0_expected.json").read_text())["ppo_pendulum"]
     model = PPO.load(DATA / "ppo_pendulum_v0_3_0.zip")
     assert model.policy.encoder_log_std_max == 2.0 and model.policy.encoder_log_std_init == -3.0
+    assert model.policy.deterministic_action == "argmax"  # not saved before 0.7: the rule it acted by
     assert model.reward_split is True  # 0.3's default update, saved with the model (0.4: False)
     assert model.reward_share_scale == "none"  # not saved by 0.3: its raw rewards in the reward-share term
     assert model.reward_share_coef == 1.0  # saved with the model (0.5 default: 0.1)

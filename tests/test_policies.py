@@ -15,7 +15,7 @@ from stable_baselines3.common.envs import (
 )
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsembleCnnPolicy, InfoBottleneckEnsemblePolicy
-from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.distributions import DETERMINISTIC_ACTIONS, SELECTION_MODES, PrimitiveMixtureDistribution
 from sb3_primitives.ensemble import PrimitiveAxis
 from sb3_primitives.losses import (
     REWARD_SHARE_SCALES,
@@ -460,6 +460,7 @@ def test_extractor_instances_are_independent():
         (dict(target_alpha_entropy=1.0), "target_alpha_entropy"),
         (dict(encoder_log_std_clamp="tanh"), "encoder_log_std_clamp"),
         (dict(selection_gradient="gate"), "selection_gradient"),
+        (dict(deterministic_action="median"), r"deterministic_action must be one of \('argmax', 'mean', 'mode'\)"),
         (dict(target_alpha_entropy_warmup=1.5), "target_alpha_entropy_warmup"),
         (dict(decoder_net_arch=[0]), "decoder_net_arch"),
         (dict(encoder_init_gain=0.0), "encoder_init_gain"),
@@ -672,3 +673,99 @@ def test_presets():
         assert model.policy.n_primitives == 2
     with pytest.raises(ValueError, match="preset must be one of"):
         preset("sharp")
+
+
+def mixture(
+    means: list, alphas: list, stds: list, selection: str = "mixture", rule: str = "argmax"
+) -> PrimitiveMixtureDistribution:
+    """A Box mixture of one state: K primitives with these Gaussian means, selection weights and stds (K, D)."""
+    means_t = th.tensor([means], dtype=th.float32)  # (1, K, D)
+    space = spaces.Box(-10.0, 10.0, (means_t.shape[-1],))
+    distribution = PrimitiveMixtureDistribution(space, selection, rule)
+    log_alpha = th.tensor([alphas], dtype=th.float32).log()
+    return distribution.proba_distribution(means_t, log_alpha, th.tensor(stds, dtype=th.float32).log())
+
+
+def test_deterministic_action_rules():
+    """Two primitives, means 0 and 3, alpha 0.4 / 0.6, stds 0.1 / 2: argmax acts 3, mean 1.8, mode the narrow 0."""
+    expected = {"argmax": 3.0, "mean": 0.4 * 0.0 + 0.6 * 3.0, "mode": 0.0}
+    for rule, value in expected.items():
+        actions, chosen = mixture([[0.0], [3.0]], [0.4, 0.6], [[0.1], [2.0]], rule=rule).act(deterministic=True)
+        assert actions.shape == (1, 1) and actions.item() == pytest.approx(value, abs=1e-3), rule
+        assert chosen.item() == 1  # the acting primitive reported is argmax alpha under every rule
+    # mode: the component mean of highest mixture density with n_iterations=0; mean-shift never lowers the density
+    dist = mixture([[0.0], [3.0]], [0.4, 0.6], [[0.1], [2.0]])
+    assert dist.mixture_mode(n_iterations=0).item() == 0.0
+    # one bump between two overlapping equal components: the mode is their midpoint, not a component mean
+    dist = mixture([[-0.5, 1.0], [0.5, 1.0]], [0.5, 0.5], [[1.0, 1.0], [1.0, 1.0]])
+    th.testing.assert_close(dist.mixture_mode(), th.tensor([[0.0, 1.0]]), atol=1e-3, rtol=0)
+    th.testing.assert_close(dist.mixture_mean(), th.tensor([[0.0, 1.0]]))
+    means = th.tensor([[[-0.5, 1.0], [0.5, 1.0]]])
+    log_density = th.logsumexp(dist.mixture_log_density(th.cat([means, dist.mixture_mode().unsqueeze(1)], 1)), -1)
+    assert (log_density[0, -1] >= log_density[0, :2]).all()
+    # with selection="argmax" the acting law is one primitive's: every rule is its mean
+    for rule in DETERMINISTIC_ACTIONS:
+        actions, _ = mixture([[0.0], [3.0]], [0.4, 0.6], [[0.1], [2.0]], "argmax", rule).act(deterministic=True)
+        assert actions.item() == 3.0
+    # not deterministic: the rule plays no part (a sampled action)
+    th.manual_seed(0)
+    actions, _ = mixture([[0.0], [3.0]], [0.4, 0.6], [[0.1], [2.0]], rule="mean").act(deterministic=False)
+    assert actions.item() != pytest.approx(1.8, abs=1e-3)
+    with pytest.raises(ValueError, match="deterministic_action must be one of"):
+        PrimitiveMixtureDistribution(spaces.Box(-1, 1, (1,)), "mixture", "median")
+
+
+@pytest.mark.parametrize("rule", DETERMINISTIC_ACTIONS)
+def test_predict_uses_deterministic_action(rule: str, tmp_path):
+    """predict(deterministic=True) acts by the rule with z = mu; save / load (model and policy) keeps it."""
+    env = IdentityEnvBox(low=-10.0, high=10.0, eps=0.5, ep_length=20)
+    policy_kwargs = dict(n_primitives=3, deterministic_action=rule, log_std_init=-1.0)
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=32, seed=0, policy_kwargs=policy_kwargs)
+    policy = model.policy
+    with th.no_grad():  # decoders of different means and stds, alpha far from uniform
+        policy.ensemble.log_std.copy_(th.tensor([[-2.0], [0.5], [0.0]]))
+        for param in policy.ensemble.parameters():
+            param.add_(th.randn_like(param))
+    obs = np.linspace(-5, 5, 7, dtype=np.float32).reshape(7, 1)
+    with th.no_grad():
+        outputs = policy.primitive_forward(th.as_tensor(obs), None, with_values=False)
+        mode = policy.distribution_from_outputs(outputs).mixture_mode()
+    means, alpha = outputs.action_params, outputs.log_alpha.exp()
+    assert (alpha.max(-1).values < 0.99).all(), "the test needs mixtures, not one primitive"
+    expected = {
+        "argmax": means[th.arange(7), alpha.argmax(-1)],
+        "mean": (alpha.unsqueeze(-1) * means).sum(1),
+        "mode": mode,
+    }[rule]
+    actions, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actions, expected.clamp(-10, 10).numpy(), rtol=1e-5, atol=1e-5)
+    if rule != "argmax":  # the rules differ here
+        other = InfoBottleneckEnsemblePolicy(env.observation_space, env.action_space, lambda _: 1e-3, **policy_kwargs)
+        other.load_state_dict(policy.state_dict())
+        other.deterministic_action = "argmax"
+        assert not np.allclose(other.predict(obs, deterministic=True)[0], actions)
+    _, chosen, _, _ = policy.predict_primitive(obs, deterministic=True)
+    np.testing.assert_array_equal(chosen, alpha.argmax(-1).numpy())
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip")
+    assert loaded.policy.deterministic_action == rule
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], actions, rtol=1e-6, atol=1e-6)
+    policy.save(tmp_path / "policy.zip")
+    assert InfoBottleneckEnsemblePolicy.load(tmp_path / "policy.zip").deterministic_action == rule
+
+
+def test_deterministic_action_discrete_and_default(tmp_path):
+    """Discrete spaces accept every rule and act by argmax; a model built without the option acts (and loads) argmax."""
+    env = IdentityEnv(4, ep_length=20)
+    obs = np.arange(4)
+    actions = {}
+    for rule in DETERMINISTIC_ACTIONS:
+        model = A2C("MlpPolicy", env, seed=0, policy_kwargs=dict(deterministic_action=rule))
+        actions[rule] = model.predict(obs, deterministic=True)[0]
+    for rule in DETERMINISTIC_ACTIONS:
+        np.testing.assert_array_equal(actions[rule], actions["argmax"])
+    model = A2C("MlpPolicy", IdentityEnvBox(eps=0.5, ep_length=20), seed=0)
+    assert model.policy.deterministic_action == "argmax"
+    model.save(tmp_path / "default.zip")
+    assert "deterministic_action" not in A2C.load(tmp_path / "default.zip").policy_kwargs
+    assert A2C.load(tmp_path / "default.zip").policy.deterministic_action == "argmax"

@@ -274,6 +274,29 @@ def test_minigrid_extractor():
     assert actions.shape == (2,) and state[0].shape == (2, 2, 16)
 
 
+@pytest.mark.parametrize("algo", [RecurrentPrimitivesPPO, RecurrentPrimitivesA2C])
+def test_deterministic_action(algo, tmp_path):
+    """The recurrent policies take deterministic_action: "mean" acts sum_k alpha_k mu_k from the state, and is saved."""
+    kwargs = dict(n_steps=16, batch_size=16) if algo is RecurrentPrimitivesPPO else dict(n_steps=8)
+    model = algo("MlpPolicy", box_env(n_envs=2), seed=0, policy_kwargs={**SMALL, "deterministic_action": "mean"}, **kwargs)
+    model.learn(32)
+    policy = model.policy
+    obs = np.array([[0.3], [-0.6]], dtype=np.float32)
+    state = (np.random.default_rng(0).normal(size=(3, 2, 8)).astype(np.float32),) * 2
+    actions, _ = model.predict(obs, state=state, deterministic=True)
+    with th.no_grad():
+        states = (th.as_tensor(state[0]), th.as_tensor(state[1]))
+        outputs = policy.primitive_forward(th.as_tensor(obs), None, False, states, th.zeros(2))
+    expected = (outputs.log_alpha.exp().unsqueeze(-1) * outputs.action_params).sum(1).clamp(-1, 1)
+    np.testing.assert_allclose(actions, expected.numpy(), rtol=1e-5, atol=1e-6)
+    with pytest.raises(OptionError, match="deterministic_action"):
+        algo("MlpPolicy", box_env(), policy_kwargs={**SMALL, "deterministic_action": "first"})
+    model.save(tmp_path / "model.zip")
+    loaded = algo.load(tmp_path / "model.zip")
+    assert loaded.policy.deterministic_action == "mean"
+    np.testing.assert_allclose(loaded.predict(obs, state=state, deterministic=True)[0], actions, rtol=1e-6, atol=1e-6)
+
+
 def test_bad_arguments():
     with pytest.raises(OptionError, match="rnn_type"):
         RecurrentPrimitivesPPO("MlpPolicy", cue_env(), policy_kwargs=dict(rnn_type="rnn"))
