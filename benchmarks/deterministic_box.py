@@ -5,7 +5,7 @@ For each Box case of ``benchmarks/learning.py`` (``identity_box-a2c``, ``identit
 trained model is then evaluated with each rule of ``InfoBottleneckEnsemblePolicy.deterministic_action``
 (``predict(deterministic=True)``):
 
-- ``argmax``: the Gaussian mean of the primitive with the largest alpha (the rule up to 0.7);
+- ``argmax``: the Gaussian mean of the primitive with the largest alpha (the default);
 - ``mean``: the mixture's mean ``sum_k alpha_k mu_k``;
 - ``mode``: the mixture's mode (mean-shift from every ``mu_k``, the densest point visited);
 
@@ -23,8 +23,8 @@ the same configuration (a hash), ``--report`` only prints the tables.
     nice -n 15 python benchmarks/deterministic_box.py --out benchmarks/results/deterministic_box_v0_7.json --resume
     python benchmarks/deterministic_box.py --report --out benchmarks/results/deterministic_box_v0_7.json
 
-Duration (1 torch thread, ``nice`` on 2 shared cores): the identity cases take seconds per seed, Pendulum PPO about
-2-3 min per seed (100k frames). Not part of CI.
+Duration (1 torch thread, ``nice -n 15`` on 2 shared cores): the identity cases 15-25 s per seed, Pendulum PPO 4-6 min
+per seed (100k frames); the full run (15 runs) took 1650 s. Not part of CI.
 """
 
 from __future__ import annotations
