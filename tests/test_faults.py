@@ -251,7 +251,8 @@ def test_sigkill_train_leaves_only_complete_models(seed, tmp_path):
 
 
 def test_sigint_reproduce_keeps_finished_runs(tmp_path):
-    argv = [*REPRODUCE, "--seeds", "0", "1", "--out", str(tmp_path)]
+    # runs of 2048 frames (seconds each): the second is still running when the signal comes, even on a loaded machine
+    argv = [*REPRODUCE, "--budget", "2048", "--seeds", "0", "1", "--out", str(tmp_path)]
     process = popen(*argv)
     first, second = (tmp_path / "bandits" / "primitives" / f"seed_{s}" for s in (0, 1))
     wait_for(second / "state.json", process)
