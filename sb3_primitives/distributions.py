@@ -223,6 +223,7 @@ class PrimitiveMixtureDistribution(Distribution):
     def _gaussian_components(self) -> tuple[th.Tensor, th.Tensor]:
         """:return: the primitives' Gaussian means and standard deviations, each ``(batch, K, action_dim)``."""
         normal = self.base.distribution
+        assert isinstance(normal, th.distributions.Normal), "deterministic_action rules need a Gaussian (Box) action space"
         shape = (self.batch_size, self.n_primitives, -1)
         return normal.mean.reshape(shape), normal.stddev.reshape(shape)
 

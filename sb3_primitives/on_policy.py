@@ -289,7 +289,7 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
         while n_steps < n_rollout_steps:
             with th.inference_mode():  # primitives: (SB3: no_grad) no version counters or view tracking per step
                 # Convert to pytorch tensor or to TensorDict
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 action_tensor, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
             actions = action_tensor.cpu().numpy()  # primitives: rollout_step is typed (SB3: self.policy(...) -> Any)
 
@@ -347,12 +347,12 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
                 values,
                 log_probs,
             )
-            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_obs = new_obs
             self._last_episode_starts = dones
 
         with th.inference_mode():
             # Compute value for the last timestep
-            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))  # type: ignore[arg-type]
+            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
 

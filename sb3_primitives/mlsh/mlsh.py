@@ -348,7 +348,7 @@ class MLSHPPO(OnPolicyAlgorithm):
 
         while n_steps < n_rollout_steps:
             with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 starts = th.as_tensor(self._last_episode_starts, device=self.device)
                 try:
                     out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
@@ -361,7 +361,7 @@ class MLSHPPO(OnPolicyAlgorithm):
             clipped_actions = actions
             if isinstance(self.action_space, spaces.Box):
                 # the Gaussian is over the flattened action: the env gets its shape (a 2-D Box), the buffer flattens it
-                actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
+                actions = actions.reshape((-1, *self.action_space.shape))
                 clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
 
             check_finite_actions(clipped_actions, n_steps, "MLSHPPO")
@@ -409,11 +409,11 @@ class MLSHPPO(OnPolicyAlgorithm):
                 master_log_prob=out.master_log_prob,
                 master_reward=master_rewards,
             )
-            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_obs = new_obs
             self._last_episode_starts = dones
 
         with th.no_grad():
-            new_obs_tensor = obs_as_tensor(new_obs, self.device)  # type: ignore[arg-type]
+            new_obs_tensor = obs_as_tensor(new_obs, self.device)
             values = self.policy.subpolicy_values(new_obs_tensor, chosen)
             master_values = self.policy.master_values(new_obs_tensor)
 

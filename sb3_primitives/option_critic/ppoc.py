@@ -274,7 +274,7 @@ class OptionCriticPPO(OnPolicyAlgorithm):
 
         while n_steps < n_rollout_steps:
             with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 previous = th.as_tensor(self._last_options, device=self.device)
                 starts = th.as_tensor(self._last_episode_starts, device=self.device).bool()
                 try:
@@ -340,13 +340,13 @@ class OptionCriticPPO(OnPolicyAlgorithm):
                 step.q_chosen,
                 step.log_prob,
             )
-            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_obs = new_obs
             self._last_episode_starts = dones
             self._last_options = step.options.cpu().numpy()
 
         with th.no_grad():
             values = self._continuation_values(
-                obs_as_tensor(new_obs, self.device),  # type: ignore[arg-type]
+                obs_as_tensor(new_obs, self.device),
                 th.as_tensor(self._last_options, device=self.device),
             )
 

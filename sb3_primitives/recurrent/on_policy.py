@@ -86,7 +86,7 @@ class RecurrentPrimitivesOnPolicyMixin(PrimitivesOnPolicyMixin):
         while n_steps < n_rollout_steps:
             with th.no_grad():
                 # Convert to pytorch tensor or to TensorDict
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)  # type: ignore[arg-type]
+                obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 episode_starts = th.tensor(self._last_episode_starts, dtype=th.float32, device=self.device)
                 # primitives: + extras (and the new states in extras.states)
                 action_tensor, values, log_probs, extras = self.policy.rollout_step(obs_tensor, lstm_states, episode_starts)
@@ -159,7 +159,7 @@ class RecurrentPrimitivesOnPolicyMixin(PrimitivesOnPolicyMixin):
                 lstm_states=self._last_lstm_states,
             )
 
-            self._last_obs = new_obs  # type: ignore[assignment]
+            self._last_obs = new_obs
             self._last_episode_starts = dones
             self._last_lstm_states = lstm_states
 
@@ -167,7 +167,7 @@ class RecurrentPrimitivesOnPolicyMixin(PrimitivesOnPolicyMixin):
             # Compute value for the last timestep
             episode_starts = th.tensor(dones, dtype=th.float32, device=self.device)
             # primitives: V_k of every primitive
-            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device), lstm_states, episode_starts)  # type: ignore[arg-type]
+            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device), lstm_states, episode_starts)
 
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
 
