@@ -19,11 +19,12 @@ variant to the mode (SB3's own tests use the mode, so their reward thresholds ar
 Statistics over seeds: median and IQM (mean of the middle 50%, ``floor(n / 4)`` seeds cut at each end) with 95%
 percentile-bootstrap intervals (2000 resamples of the seeds). With 2-3 seeds (``--quick``) they only show the spread.
 
-Variants: ``stock`` (stable_baselines3, MlpPolicy), ``k1_flat`` (one primitive, no information cost, no reward
-share: "flat SB3 plus a bottleneck") and ``default`` (the primitives' defaults: K=4, beta 0.005, reward share on).
-``default`` also runs at twice the case's budget (``--x2``), because the target is that it reaches stock's final
-score within 2x stock's budget (printed under each table). More variants as JSON (keys: ``policy_kwargs``, merged into
-the case's, and any algorithm keyword; ``"stock": true`` builds a stock model)::
+Variants: ``stock`` (stable_baselines3, the case's policy: MlpPolicy, CnnPolicy for image cases), ``k1_flat`` (one
+primitive, no information cost, no reward share: "flat SB3 plus a bottleneck") and ``default`` (the primitives'
+defaults: K=4, beta 0.005, reward share on). ``default`` also runs at twice the case's budget (``--x2``), because
+the target is that it reaches stock's final score within 2x stock's budget (printed under each table). More variants
+as JSON (keys: ``policy_kwargs``, merged into the case's, and any algorithm keyword; ``"stock": true`` builds a stock
+model)::
 
     --variant 'k4_gain1={"policy_kwargs": {"n_primitives": 4, "encoder_init_gain": 1.0, "encoder_log_std_init": -2},
                "beta_ind": 0.001}'      (one shell argument; JSON allows the line break)
@@ -76,19 +77,28 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.preprocessing import is_image_space, is_image_space_channels_first
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize, VecTransposeImage, sync_envs_normalization
 
 # --- every hyperparameter --------------------------------------------------------------------------------------------
 # algo: "a2c" / "ppo"; env: a class of stable_baselines3.common.envs or a gymnasium id; n_envs: training envs;
 # budget: frames (model.learn's total_timesteps); kwargs: the algorithm's keywords, shared by every variant ("lin_X":
 # linear schedule from X to 0); policy_kwargs: shared policy keywords (a variant's are merged over them);
 # final_episodes / checkpoint_episodes: evaluation episodes at the end / at each checkpoint, on eval_envs envs;
-# usage_episodes: episodes of evaluate_usage (primitives variants).
+# usage_episodes: episodes of evaluate_usage (primitives variants). Optional: policy (default "MlpPolicy", every variant
+# the same); wrappers: [(dotted class path, kwargs), ...] applied in order to each env (inside SB3's Monitor, so scores
+# are the env's own returns); normalize: VecNormalize (rl-zoo3's ``normalize: true``: observations and rewards, the
+# case's gamma) on the training envs, the evaluation envs using its statistics (training=False, norm_reward=False).
 _IDENTITY_EVAL = dict(final_episodes=20, checkpoint_episodes=5, eval_envs=5, usage_episodes=5)
 # SB3 tests/test_identity.py (master, 2.9): test_discrete with DIM = 4, gamma=0.4, learning_rate=0.002, 1200 frames
 # (PPO: n_steps=256, n_epochs=4); test_continuous with IdentityEnvBox(eps=0.5): A2C 2000 frames, net_arch [64, 64],
 # gamma 0.95, log_std_init -0.5, lr 1e-3; PPO 1000 frames, n_steps=256, n_epochs=4, lr 1e-3 (SB3's PPO kwargs drop
 # net_arch and gamma). SB3 passes them with reward_threshold=90 on the deterministic policy.
+# rl_zoo3 hyperparams/ppo.yml minigrid-defaults (n_steps 128, batch 64, gae 0.95, gamma 0.99, 10 epochs, ent 0, lr 2.5e-4,
+# clip 0.2); MiniGrid rewards are 1 - 0.9 steps / max_steps on success, else 0
+_MINIGRID_PPO = dict(n_steps=128, batch_size=64, gae_lambda=0.95, gamma=0.99, n_epochs=10, ent_coef=0.0,
+                     learning_rate=2.5e-4, clip_range=0.2)  # fmt: skip
+_MINIGRID_EVAL = dict(final_episodes=40, checkpoint_episodes=16, eval_envs=8, usage_episodes=8)
 _DISCRETE_A2C = dict(gamma=0.4, learning_rate=0.002)
 _DISCRETE_PPO = dict(gamma=0.4, learning_rate=0.002, n_steps=256, n_epochs=4)
 HYPERPARAMS: dict[str, dict[str, Any]] = {
@@ -146,9 +156,30 @@ HYPERPARAMS: dict[str, dict[str, Any]] = {
         policy_kwargs={}, final_episodes=40, checkpoint_episodes=16, eval_envs=8, usage_episodes=8,
         source="tests/test_envs_learning.py BANDITS_PPO",
     ),
+    **{
+        f"minigrid_{short}-ppo": dict(
+            algo="ppo", env=env_id, env_kwargs={}, wrappers=[("minigrid.wrappers.FlatObsWrapper", {})], normalize=True,
+            n_envs=8, budget=100_000, kwargs=_MINIGRID_PPO, policy_kwargs={}, **_MINIGRID_EVAL,
+            source=f"rl_zoo3 hyperparams/ppo.yml {env_id} (minigrid-defaults: FlatObsWrapper, normalize, 8 envs, "
+                   "n_timesteps 1e5)",
+        )
+        for short, env_id in (
+            ("empty", "MiniGrid-Empty-Random-5x5-v0"), ("doorkey", "MiniGrid-DoorKey-5x5-v0"),
+            ("unlock", "MiniGrid-Unlock-v0"),
+        )
+    },
+    "minigrid_empty_rgb-ppo": dict(
+        algo="ppo", env="MiniGrid-Empty-Random-5x5-v0", env_kwargs={}, policy="CnnPolicy", normalize=False,
+        wrappers=[("minigrid.wrappers.RGBImgPartialObsWrapper", dict(tile_size=6)), ("minigrid.wrappers.ImgObsWrapper", {})],
+        n_envs=8, budget=100_000, kwargs=_MINIGRID_PPO, policy_kwargs={}, **_MINIGRID_EVAL,
+        source="rl_zoo3 hyperparams/ppo.yml MiniGrid-Empty-Random-5x5-v0 (minigrid-defaults) with CnnPolicy on the "
+               "agent's 7x7-cell view rendered at 6 px a cell (42x42x3 uint8, NatureCNN's minimum is 36x36) instead of "
+               "FlatObsWrapper, and without VecNormalize (CnnPolicy scales images by 1/255, as the zoo's Atari entries); "
+               "(the zoo has no image MiniGrid entry); n_timesteps 1e5 as the zoo's entry",
+    ),
 }  # fmt: skip
 
-# Configurations compared on every case (policy "MlpPolicy" everywhere)
+# Configurations compared on every case (each with the case's policy: "MlpPolicy" unless the case names another)
 VARIANTS: dict[str, dict[str, Any]] = {
     "stock": dict(stock=True),
     "k1_flat": dict(policy_kwargs=dict(n_primitives=1), beta_ind=0.0, beta_reg=0.0, reward_share_coef=0.0),
@@ -218,13 +249,45 @@ def _env_source(case: dict[str, Any]) -> str | Callable[[], gym.Env]:
         return lambda: env_class(**env_kwargs)
     if name.startswith("Primitives-"):
         import sb3_primitives.envs  # noqa: F401  (registers the ids)
+    if name.startswith("MiniGrid-"):
+        import minigrid  # noqa: F401  (registers the ids)
     return name
 
 
-def make_env(case: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
+def _wrapper_class(case: dict[str, Any]) -> Callable[[gym.Env], gym.Env] | None:
+    """The case's ``wrappers`` as one ``make_vec_env`` wrapper_class (None: none)."""
+    specs = []
+    for path, kwargs in case.get("wrappers", ()):
+        module, _, name = path.rpartition(".")
+        specs.append((getattr(importlib.import_module(module), name), dict(kwargs)))
+    if not specs:
+        return None
+
+    def wrap(env: gym.Env) -> gym.Env:
+        for wrapper, kwargs in specs:
+            env = wrapper(env, **kwargs)
+        return env
+
+    return wrap
+
+
+def make_env(case: dict[str, Any], n_envs: int, seed: int, training: bool = True) -> VecEnv:
+    """The case's envs; image observations channel-first (VecTransposeImage); VecNormalize where ``normalize``."""
     source = _env_source(case)
     env_kwargs = case.get("env_kwargs") if isinstance(source, str) else None
-    return make_vec_env(source, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs)
+    env = make_vec_env(source, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, wrapper_class=_wrapper_class(case))
+    if is_image_space(env.observation_space) and not is_image_space_channels_first(env.observation_space):
+        env = VecTransposeImage(env)
+    if case.get("normalize"):
+        gamma = case.get("kwargs", {}).get("gamma", 0.99)
+        env = VecNormalize(env, gamma=gamma) if training else VecNormalize(env, training=False, norm_reward=False)
+    return env
+
+
+def _sync_normalization(model: BaseAlgorithm, env: VecEnv) -> None:
+    """Give an evaluation env the training envs' VecNormalize statistics (no-op without VecNormalize)."""
+    if model.get_vec_normalize_env() is not None and isinstance(env, VecNormalize):
+        sync_envs_normalization(model.get_env(), env)
 
 
 def _schedule(value: Any) -> Any:
@@ -259,6 +322,7 @@ def config_hash(config: dict[str, Any]) -> str:
 def evaluate(model: BaseAlgorithm, env: VecEnv, n_episodes: int, deterministic: bool) -> dict[str, Any]:
     """Mean / std return over ``n_episodes`` episodes, and the success rate where the env sets ``is_success``."""
     successes: list[float] = []
+    _sync_normalization(model, env)
 
     def on_step(local: dict[str, Any], _: dict[str, Any]) -> None:
         if local["done"] and "is_success" in local["info"]:
@@ -318,7 +382,8 @@ def usage(model: BaseAlgorithm, case: dict[str, Any], seed: int, deterministic: 
     evaluate_usage = _evaluate_usage_fn()
     if evaluate_usage is None or not hasattr(model.policy, "n_primitives"):
         return None
-    env = make_env(case, case["eval_envs"], EVAL["usage_seed"] + 100 * seed)
+    env = make_env(case, case["eval_envs"], EVAL["usage_seed"] + 100 * seed, training=False)
+    _sync_normalization(model, env)
     try:
         record = evaluate_usage(model, env, n_episodes=case["usage_episodes"], deterministic=deterministic)
     finally:
@@ -343,8 +408,9 @@ def run_one(case_name: str, variant_name: str, config: dict[str, Any], seed: int
     n_checkpoints = int(EVAL["n_checkpoints"])
     checkpoints = [round(i * base_budget / n_checkpoints) for i in range(mult * n_checkpoints + 1)]
     env = make_env(case, case["n_envs"], seed)
-    eval_env = make_env(case, case["eval_envs"], EVAL["eval_seed"] + 100 * seed)
-    model = _algo_class(case["algo"], stock)("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
+    eval_env = make_env(case, case["eval_envs"], EVAL["eval_seed"] + 100 * seed, training=False)
+    policy = case.get("policy", "MlpPolicy")
+    model = _algo_class(case["algo"], stock)(policy, env, seed=seed, device="cpu", verbose=0, **kwargs)
     callback = CheckpointEvaluation(eval_env, checkpoints[:-1], case["checkpoint_episodes"], deterministic)
     start = time.perf_counter()
     model.learn(budget, callback=callback)
@@ -460,6 +526,10 @@ def print_case(
 ) -> None:
     env_args = ", ".join(f"{k}={v}" for k, v in case.get("env_kwargs", {}).items())
     rule = "deterministic" if deterministic else "stochastic, as in training"
+    extras = [path.rpartition(".")[2] for path, _ in case.get("wrappers", ())]
+    extras += ["VecNormalize"] if case.get("normalize") else []
+    if case.get("policy", "MlpPolicy") != "MlpPolicy" or extras:
+        env_args += f"; {' + '.join([*extras, case.get('policy', 'MlpPolicy')])}"
     print(f"\n== {case_name}: {case['algo'].upper()} on {case['env']}({env_args}), {case['n_envs']} env(s), "
           f"budget {case['budget']:,} frames; score = mean return of {case['final_episodes']} eval episodes "
           f"({rule})")  # fmt: skip
@@ -524,6 +594,17 @@ def parse_variant(text: str) -> tuple[str, dict[str, Any]]:
     return name.strip(), value
 
 
+def parse_budget(text: str) -> tuple[str, int]:
+    name, sep, frames = text.partition("=")
+    try:
+        value = int(float(frames))
+    except ValueError:
+        value = 0
+    if not sep or not name.strip() or value <= 0:
+        raise argparse.ArgumentTypeError(f"--budget must be CASE=FRAMES (a positive number), got {text!r}")
+    return name.strip(), value
+
+
 def select_cases(patterns: Sequence[str] | None, names: Sequence[str]) -> list[str]:
     if not patterns:
         return list(names)
@@ -543,6 +624,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--variant", action="append", type=parse_variant, default=[], metavar="NAME=JSON")
     parser.add_argument("--x2", nargs="*", default=list(X2_VARIANTS), metavar="VARIANT",
                         help="variants also run at 2x the budget (default: default; no names: none)")  # fmt: skip
+    parser.add_argument("--budget", action="append", type=parse_budget, default=[], metavar="CASE=FRAMES",
+                        help="a case's budget instead of its own (over --quick's; part of the configuration)")  # fmt: skip
     parser.add_argument("--deterministic", action="store_true", help="evaluate every variant with its mode")
     parser.add_argument("--out", default="logs/learning_results.json", help="results JSON (written after every run)")
     parser.add_argument("--resume", action="store_true", help="skip the runs --out already holds (same configuration)")
@@ -567,6 +650,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.quick:  # QUICK's cases at QUICK's budgets; others only when --cases names them (at their full budget)
         for name, budget in QUICK["budgets"].items():
             cases[name]["budget"] = budget
+    for name, budget in args.budget:
+        if name not in cases:
+            raise SystemExit(f"--budget: unknown case {name!r}; cases: {', '.join(HYPERPARAMS)}")
+        cases[name]["budget"] = budget
     selected = select_cases(args.cases, list(QUICK["budgets"] if args.quick and not args.cases else cases))
     seeds = args.seeds if args.seeds is not None else list(QUICK["seeds"] if args.quick else FULL_SEEDS)
     order = [(n, 1) for n in names] + [(n, 2) for n in names if n in args.x2 and n != "stock"]

@@ -104,3 +104,42 @@ def test_specialization_benchmark_end_to_end(tmp_path, capsys):
     module.main(["--report", "--markdown", "--out", out])
     table = capsys.readouterr().out
     assert "| twocontext | competition | 1 |" in table
+
+
+MINIGRID_CASES = ("minigrid_empty-ppo", "minigrid_doorkey-ppo", "minigrid_unlock-ppo", "minigrid_empty_rgb-ppo")
+
+
+@pytest.mark.parametrize("case_name", MINIGRID_CASES)
+def test_minigrid_cases_build_and_evaluate(learning, case_name):
+    """Each MiniGrid case trains stock and default on its policy, wrappers and normalisation for one tiny rollout."""
+    pytest.importorskip("minigrid")
+    case = learning.HYPERPARAMS[case_name]
+    tiny = dict(case, n_envs=2, budget=256, final_episodes=2, checkpoint_episodes=1, eval_envs=1, usage_episodes=1)
+    tiny["kwargs"] = dict(case["kwargs"], n_epochs=1)
+    for variant in ("stock", "default"):
+        record = learning.run_one(case_name, variant, learning.run_config(tiny, learning.VARIANTS[variant], 1, False), 0)
+        assert record["frames"] == 256 and 0.0 <= record["final"]["mean"] <= 1.0  # MiniGrid returns lie in [0, 1]
+        assert (record["usage"] is None) == (variant == "stock")
+
+
+def test_minigrid_observations_and_normalization(learning):
+    """FlatObs cases: ~2.8k-dim observations under VecNormalize, evaluated with the training statistics (frozen, raw
+    rewards); the image case: channel-first 42x42 uint8 images for CnnPolicy, not normalised."""
+    pytest.importorskip("minigrid")
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    case = dict(learning.HYPERPARAMS["minigrid_doorkey-ppo"], n_envs=2)
+    env, eval_env = learning.make_env(case, 2, 0), learning.make_env(case, 1, 1, training=False)
+    assert isinstance(env, VecNormalize) and env.training and env.norm_reward and env.gamma == 0.99
+    assert isinstance(eval_env, VecNormalize) and not eval_env.training and not eval_env.norm_reward
+    assert env.observation_space.shape == (2835,)
+    model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(128)
+    learning.evaluate(model, eval_env, 1, False)
+    np.testing.assert_array_equal(eval_env.obs_rms.mean, env.obs_rms.mean)
+    image_env = learning.make_env(learning.HYPERPARAMS["minigrid_empty_rgb-ppo"], 1, 0)
+    assert not isinstance(image_env, VecNormalize) and image_env.observation_space.shape == (3, 42, 42)
+    assert learning.HYPERPARAMS["minigrid_empty_rgb-ppo"]["policy"] == "CnnPolicy"
+    for e in (env, eval_env, image_env):
+        e.close()
