@@ -186,6 +186,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "default": {},
 }
 X2_VARIANTS = ("default",)  # also run at 2x the case's budget
+# run only when --cases names them (at their budgets, with 5 seeds, they alone would take over a day on 2 shared cores)
+OPT_IN_CASES = tuple(name for name in HYPERPARAMS if name.startswith("minigrid_"))
 EVAL: dict[str, Any] = dict(n_checkpoints=10, eval_seed=10_000, usage_seed=20_000, n_bootstrap=2000, bootstrap_seed=0)
 FULL_SEEDS = (0, 1, 2, 3, 4)
 # --quick: 2 seeds, these cases at these budgets (frames; the identity cases at their full budgets)
@@ -529,7 +531,7 @@ def print_case(
     extras = [path.rpartition(".")[2] for path, _ in case.get("wrappers", ())]
     extras += ["VecNormalize"] if case.get("normalize") else []
     if case.get("policy", "MlpPolicy") != "MlpPolicy" or extras:
-        env_args += f"; {' + '.join([*extras, case.get('policy', 'MlpPolicy')])}"
+        env_args += ("; " if env_args else "") + " + ".join([*extras, case.get("policy", "MlpPolicy")])
     print(f"\n== {case_name}: {case['algo'].upper()} on {case['env']}({env_args}), {case['n_envs']} env(s), "
           f"budget {case['budget']:,} frames; score = mean return of {case['final_episodes']} eval episodes "
           f"({rule})")  # fmt: skip
@@ -654,7 +656,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         if name not in cases:
             raise SystemExit(f"--budget: unknown case {name!r}; cases: {', '.join(HYPERPARAMS)}")
         cases[name]["budget"] = budget
-    selected = select_cases(args.cases, list(QUICK["budgets"] if args.quick and not args.cases else cases))
+    default_cases = QUICK["budgets"] if args.quick else [n for n in cases if n not in OPT_IN_CASES]
+    selected = select_cases(args.cases, list(cases if args.cases else default_cases))
     seeds = args.seeds if args.seeds is not None else list(QUICK["seeds"] if args.quick else FULL_SEEDS)
     order = [(n, 1) for n in names] + [(n, 2) for n in names if n in args.x2 and n != "stock"]
     configs = {

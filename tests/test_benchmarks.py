@@ -143,3 +143,17 @@ def test_minigrid_observations_and_normalization(learning):
     assert learning.HYPERPARAMS["minigrid_empty_rgb-ppo"]["policy"] == "CnnPolicy"
     for e in (env, eval_env, image_env):
         e.close()
+
+
+def test_minigrid_cases_opt_in_and_budget_override(learning, tmp_path, capsys):
+    """The MiniGrid cases run only when --cases names them; --budget CASE=FRAMES replaces a case's budget."""
+    out = str(tmp_path / "none.json")
+    learning.main(["--report", "--out", out])
+    text = capsys.readouterr().out
+    assert "== cartpole-ppo" in text and "minigrid_" not in text
+    learning.main(["--report", "--out", out, "--cases", "minigrid_*", "--budget", "minigrid_empty-ppo=15360"])
+    text = capsys.readouterr().out
+    assert "== minigrid_empty-ppo" in text and "budget 15,360 frames" in text and "== minigrid_empty_rgb-ppo" in text
+    assert learning.parse_budget("x=1e4") == ("x", 10_000)
+    with pytest.raises(Exception, match="CASE=FRAMES"):
+        learning.parse_budget("x=0")
