@@ -47,7 +47,10 @@ Durations (1 torch thread, under ``nice`` on 2 cores shared with other work): ``
 cases at their full budgets, CartPole PPO at 20k and Four-rooms PPO at 15k frames; 80 runs, 452k frames) took 7 min
 20 s. Full mode (seeds 0-4, every case, 4 runs per case and seed) is estimated from the measured throughput at
 about 2-2.5 h: the identity cases ~10 min together, CartPole PPO ~30 min, CartPole A2C ~30 min, Pendulum PPO
-~40 min, Four-rooms PPO ~5 min, moving bandits PPO ~10 min. Use ``--resume``. Not part of CI.
+~40 min, Four-rooms PPO ~5 min, moving bandits PPO ~10 min. Use ``--resume``. Not part of CI. The MiniGrid cases
+(opt-in: ``--cases 'minigrid_*'``) ran here at 250-375 frames/s stock and 60-120 frames/s for the defaults (FlatObs,
+2835 dims) and ~155 / ~65 frames/s (42x42 images, CnnPolicy: K NatureCNNs), so their 100k budgets do not fit 2
+shared cores; ``results/learning_highdim_v0_7.*`` ran them with ``--budget`` at 15k and 10k frames.
 """
 
 from __future__ import annotations
