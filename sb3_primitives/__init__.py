@@ -28,7 +28,7 @@ except ImportError:  # pragma: no cover - the envs package is optional at import
 PPO = PrimitivesPPO
 A2C = PrimitivesA2C
 
-__version__ = "0.6.0"
+__version__ = "0.7.0"
 
 __all__ = [
     "A2C",
