@@ -58,7 +58,7 @@ from learning import (
     usage,
 )
 
-from sb3_primitives.distributions import DETERMINISTIC_ACTIONS
+from sb3_primitives.common.distributions import DETERMINISTIC_ACTIONS
 
 CASES = ("identity_box-a2c", "identity_box-ppo", "pendulum-ppo")
 RULES = (*DETERMINISTIC_ACTIONS, "stochastic")

@@ -240,11 +240,9 @@ def frames_to_reach(frames: Sequence[int], curve: Sequence[float], target: float
 
 # --- models and envs -------------------------------------------------------------------------------------------------
 def _algo_class(algo: str, stock: bool) -> type[BaseAlgorithm]:
-    if stock:
-        return {"a2c": sb3.A2C, "ppo": sb3.PPO}[algo]
-    import sb3_primitives
+    from sb3_primitives import registry
 
-    return {"a2c": sb3_primitives.A2C, "ppo": sb3_primitives.PPO}[algo]
+    return registry.get_algorithm(algo if stock else registry.algorithm_name("primitives", algo))
 
 
 def _env_source(case: dict[str, Any]) -> str | Callable[[], gym.Env]:
@@ -366,7 +364,7 @@ class CheckpointEvaluation(BaseCallback):
 
 
 def _evaluate_usage_fn() -> Callable[..., Any] | None:
-    for module in ("sb3_primitives.usage", "sb3_primitives.callbacks"):
+    for module in ("sb3_primitives.analysis.usage", "sb3_primitives.analysis.callbacks"):
         try:
             return importlib.import_module(module).evaluate_usage
         except (ImportError, AttributeError):

@@ -7,7 +7,7 @@ Trains ``sb3_primitives.PPO`` on tasks whose structure is known and measures, in
 - ``max_alpha``: mean over steps of ``max_k alpha_k`` (1 / K is uniform), ``alpha_entropy``: mean ``H(alpha)``;
 - ``usage``: share of steps each primitive acted (sorted, largest first) and ``least_used``, its smallest entry;
 - ``nmi_<label>``: normalised mutual information of the acting primitive and a label of the step
-  (``sb3_primitives.usage.normalized_mutual_information``: ``I / min(H, H)``);
+  (``sb3_primitives.analysis.usage.normalized_mutual_information``: ``I / min(H, H)``);
 - ``info_cost_spread``: mean per-step ``max_k L_k - min_k L_k`` (nats); ``coherence``: share of steps whose acting
   primitive is the previous step's.
 
@@ -175,7 +175,7 @@ def evaluate_specialization(model: Any, task: dict[str, Any], seed: int) -> dict
     :return: the metrics of one run (module docstring)
     """
     import sb3_primitives.envs  # noqa: F401  (registers the ids)
-    from sb3_primitives.usage import specialization_statistics
+    from sb3_primitives.analysis.usage import specialization_statistics
 
     n_envs, n_episodes = task["eval_envs"], task["eval_episodes"]
     venv = DummyVecEnv([lambda: gym.make(task["env"]) for _ in range(n_envs)])
@@ -229,7 +229,7 @@ def evaluate_specialization(model: Any, task: dict[str, Any], seed: int) -> dict
     )
     result["return"] = float(np.mean(returns))
     result["success"] = float(np.mean(successes)) if successes else None
-    from sb3_primitives.usage import normalized_mutual_information
+    from sb3_primitives.analysis.usage import normalized_mutual_information
 
     step_chosen = env_major(chosen)
     for name in task["labels"]:

@@ -52,7 +52,8 @@ def fingerprint(name: str, timesteps: int) -> dict[str, str]:
     space.seed(1)
     obs = np.stack([space.sample() for _ in range(32)])
     actions, _ = model.predict(obs, deterministic=True)
-    return {"params": params.hexdigest(), "actions": hashlib.sha256(np.asarray(actions, dtype=np.float64).tobytes()).hexdigest()}
+    actions_hash = hashlib.sha256(np.asarray(actions, dtype=np.float64).tobytes()).hexdigest()
+    return {"params": params.hexdigest(), "actions": actions_hash}
 
 
 def main(argv: list[str] | None = None) -> int:

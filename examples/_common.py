@@ -19,7 +19,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
 import sb3_primitives
-from sb3_primitives.evaluation import SuccessResult, evaluate_success
+from sb3_primitives.analysis.evaluation import SuccessResult, evaluate_success
 from sb3_primitives.experiments import definitions as experiment_defs
 
 
@@ -77,7 +77,7 @@ def make_env(env_id: str, n_envs: int, seed: int) -> VecEnv:
 
 
 def evaluate(model: BaseAlgorithm, env_id: str, n_episodes: int, seed: int, deterministic: bool = False) -> SuccessResult:
-    """Success rate on ``env_id`` (a fresh, seeded env; :func:`sb3_primitives.evaluation.evaluate_success`)."""
+    """Success rate on ``env_id`` (a fresh, seeded env; :func:`sb3_primitives.analysis.evaluation.evaluate_success`)."""
     env = make_env(env_id, 1, seed + 10_000)
     try:
         return evaluate_success(model, env, n_episodes=n_episodes, deterministic=deterministic)

@@ -20,7 +20,7 @@ from _common import Timer, evaluate, fmt, make_env, mean_std, parse, parser, wri
 from stable_baselines3.common.utils import obs_as_tensor
 
 import sb3_primitives
-from sb3_primitives.transfer import transfer_to_env
+from sb3_primitives.tools.transfer import transfer_to_env
 
 ARENA = "Primitives-AntArena-v0"
 MAZES = {3: "Primitives-AntCross3-v0", 10: "Primitives-AntCross10-v0"}

@@ -3,7 +3,7 @@
 One model is trained on Four-rooms with 2 hidden goals (``Primitives-FourRooms2Goals-v0``) until its evaluated
 success rate reaches 100 %, then on 4 goals until 100 %, then on 8 goals until 60 % (the paper's thresholds), each
 stage within a step budget. Success is measured with the policy acting as in training (stochastic). The
-runner (``sb3_primitives.continual.run_continual``) records the frames each stage took and the share of steps each
+runner (``sb3_primitives.tools.continual.run_continual``) records the frames each stage took and the share of steps each
 primitive acted. It runs two primitives (``sb3_primitives.A2C``) and the flat baseline (stock ``stable_baselines3.A2C``)
 with the paper's A2C hyperparameters. The paper's claim: the primitives need fewer frames, and the gap grows with the
 harder tasks. (The paper's encoder is a GRU over the one-hot position; here an MLP over the same one-hot.)
@@ -20,7 +20,7 @@ import stable_baselines3 as sb3
 from _common import A2C_PAPER, Timer, make_env, mean_std, parse, parser, write_json
 
 import sb3_primitives
-from sb3_primitives.continual import Stage, four_rooms_stages, run_continual
+from sb3_primitives.tools.continual import Stage, four_rooms_stages, run_continual
 
 
 def main() -> None:

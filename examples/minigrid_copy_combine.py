@@ -29,7 +29,7 @@ from _common import (
 )
 from stable_baselines3.common.utils import obs_as_tensor
 
-from sb3_primitives.transfer import combine, transfer_to_env
+from sb3_primitives.tools.transfer import combine, transfer_to_env
 
 TASK_A, TASK_B = "Primitives-Pickup-v0", "Primitives-Unlock-v0"
 

@@ -27,7 +27,7 @@ from _common import (
     write_json,
 )
 
-from sb3_primitives.transfer import transfer_to_env
+from sb3_primitives.tools.transfer import transfer_to_env
 
 TASK_A, TASK_B = "Primitives-Pickup-v0", "Primitives-Unlock-v0"
 

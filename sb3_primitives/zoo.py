@@ -48,27 +48,15 @@ from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.vec_env import DummyVecEnv, sync_envs_normalization
 
 import sb3_primitives
-from sb3_primitives.a2c import PrimitivesA2C
-from sb3_primitives.callbacks import PrimitiveUsageCallback
+from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+from sb3_primitives.analysis.usage import EVAL_FILE, USAGE_FILE, append_usage, evaluate_usage, is_primitives_model
+from sb3_primitives.common.files import atomic_library_saves
 from sb3_primitives.envs import DEPRECATED_IDS as _DEPRECATED_IDS
 from sb3_primitives.envs import ENV_IDS, REPORTS_SUCCESS
-from sb3_primitives.files import atomic_library_saves
-from sb3_primitives.mlsh import MLSHPPO
-from sb3_primitives.option_critic import OptionCriticPPO
-from sb3_primitives.ppo import PrimitivesPPO
-from sb3_primitives.recurrent import RecurrentPrimitivesA2C, RecurrentPrimitivesPPO
-from sb3_primitives.usage import EVAL_FILE, USAGE_FILE, append_usage, evaluate_usage, is_primitives_model
+from sb3_primitives.registry import ALGORITHMS
 
-#: THE algorithm registry of this package: name (``--algo``) -> class. The zoo launcher and ``sb3-primitives`` read it;
-#: an entry here plus ``hyperparams/<name>.yml`` is all a new algorithm needs.
-ZOO_ALGOS: dict[str, type[BaseAlgorithm]] = {
-    "primitives_ppo": PrimitivesPPO,
-    "primitives_a2c": PrimitivesA2C,
-    "recurrent_primitives_ppo": RecurrentPrimitivesPPO,
-    "recurrent_primitives_a2c": RecurrentPrimitivesA2C,
-    "option_critic_ppo": OptionCriticPPO,
-    "mlsh_ppo": MLSHPPO,
-}
+#: the package's algorithms (:data:`sb3_primitives.registry.ALGORITHMS`, the one registry), registered in rl-zoo3
+ZOO_ALGOS: dict[str, type[BaseAlgorithm]] = ALGORITHMS
 #: the packaged yaml files (``<algo>.yml``)
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 #: the paper's tasks: their evaluation success rate is stochastic by default (the policy acting as in training)
@@ -217,7 +205,7 @@ class PrimitivesExperimentManager(rl_zoo3.exp_manager.ExperimentManager):
 
     - the evaluation callback (and Optuna's) is stochastic for the paper's tasks (:func:`deterministic_eval_default`;
       :attr:`eval_deterministic` forces a mode), and gets the primitive-usage recorder as ``callback_after_eval``;
-      a :class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` records every rollout into
+      a :class:`~sb3_primitives.analysis.callbacks.PrimitiveUsageCallback` records every rollout into
       ``primitive_usage.jsonl``;
     - after training (also after Ctrl-C) an evaluation of the final model's usage is written (``usage_eval.npz`` and
       a ``phase="eval"`` record), so that every figure of ``sb3-primitives plot`` can be drawn from the run folder;

@@ -32,16 +32,16 @@ from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_primitives
-from sb3_primitives.callbacks import PrimitiveUsageCallback
-from sb3_primitives.plots import (
+from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+from sb3_primitives.analysis.plots import (
     plot_embedding,
     plot_learning_curves,
     plot_spatial_usage,
     plot_usage_over_training,
     plot_usage_per_task,
 )
-from sb3_primitives.usage import evaluate_usage
-from sb3_primitives.video import record_rollout
+from sb3_primitives.analysis.usage import evaluate_usage
+from sb3_primitives.analysis.video import record_rollout
 
 PPO_KWARGS = dict(n_steps=256, batch_size=256, n_epochs=4, learning_rate=1e-3, gamma=0.95, ent_coef=0.01)
 POLICY_KWARGS = dict(n_primitives=4, latent_dim=8, net_arch=[64])

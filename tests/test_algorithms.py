@@ -13,7 +13,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvBox, IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsemblePolicy, PrimitivesRolloutBuffer
-from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.common.distributions import SELECTION_MODES
 
 ALGOS = {"ppo": (PPO, dict(n_steps=32, batch_size=32, n_epochs=2)), "a2c": (A2C, dict(n_steps=8))}
 
@@ -175,7 +175,7 @@ def test_a2c_logs_sb3_a2c_keys():
 
 def test_reward_share_covariance():
     """The logged reward-share figure is 0 when the reward does not depend on the selection, positive otherwise."""
-    from sb3_primitives.losses import reward_share_covariance
+    from sb3_primitives.common.losses import reward_share_covariance
 
     rewards = th.tensor([1.0, 0.0, 1.0, 0.0])
     uniform = th.full((4, 2), 0.5)

@@ -12,10 +12,10 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 import sb3_primitives
-import sb3_primitives.callbacks
-import sb3_primitives.usage
-from sb3_primitives.callbacks import PrimitiveUsageCallback
-from sb3_primitives.usage import EVAL_FILE, USAGE_FILE, UsageEvaluation, load_usage
+import sb3_primitives.analysis.callbacks
+import sb3_primitives.analysis.usage
+from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+from sb3_primitives.analysis.usage import EVAL_FILE, USAGE_FILE, UsageEvaluation, load_usage
 
 ENV_ID = "Primitives-FourRooms4Goals-v0"
 K = 3
@@ -165,10 +165,10 @@ def test_bad_task():
 
 def test_old_import_paths():
     """What callbacks.py defined before usage.py existed still imports from it, as the same objects."""
-    from sb3_primitives.callbacks import evaluate_usage as old_evaluate_usage
+    from sb3_primitives.analysis.callbacks import evaluate_usage as old_evaluate_usage
 
-    assert old_evaluate_usage is sb3_primitives.usage.evaluate_usage
+    assert old_evaluate_usage is sb3_primitives.analysis.usage.evaluate_usage
     moved = ["EVAL_FILE", "USAGE_FILE", "UsageEvaluation", "append_usage", "load_usage", "record_usage", "usage_statistics"]
     for name in moved:
-        assert name in sb3_primitives.callbacks.__all__
-        assert getattr(sb3_primitives.callbacks, name) is getattr(sb3_primitives.usage, name), name
+        assert name in sb3_primitives.analysis.callbacks.__all__
+        assert getattr(sb3_primitives.analysis.callbacks, name) is getattr(sb3_primitives.analysis.usage, name), name

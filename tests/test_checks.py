@@ -1,4 +1,4 @@
-"""The one family of option checks (sb3_primitives.checks), directly and through the public API of the package."""
+"""The one family of option checks (sb3_primitives.common.checks), directly and through the public API of the package."""
 
 import math
 
@@ -7,7 +7,9 @@ import pytest
 from stable_baselines3 import PPO as FlatPPO
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_primitives.checks import (
+from sb3_primitives.analysis.evaluation import evaluate_success, wilson_interval
+from sb3_primitives.analysis.video import annotate_frame
+from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
     check_choice,
@@ -17,10 +19,8 @@ from sb3_primitives.checks import (
     check_int_list,
     check_optional,
 )
-from sb3_primitives.continual import Stage, four_rooms_stages, run_continual
 from sb3_primitives.envs import FourRoomsEnv, MovingBanditsEnv
-from sb3_primitives.evaluation import evaluate_success, wilson_interval
-from sb3_primitives.video import annotate_frame
+from sb3_primitives.tools.continual import Stage, four_rooms_stages, run_continual
 
 
 def refused(check, *args, match: str, **kwargs) -> OptionError:

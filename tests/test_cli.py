@@ -168,7 +168,8 @@ def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
 
 @pytest.mark.parametrize("flag, deterministic", [(None, False), ("--deterministic-eval", True), ("--stochastic-eval", False)])
 def test_stochastic_is_the_default_evaluation_mode_of_the_paper_tasks(tmp_path, monkeypatch, flag, deterministic):
-    from sb3_primitives import callbacks, zoo
+    from sb3_primitives import zoo
+    from sb3_primitives.analysis import callbacks
 
     for env_id in zoo.PAPER_TASKS:
         assert zoo.deterministic_eval_default(env_id) is False
@@ -283,7 +284,7 @@ def test_eval_says_which_episodes_its_usage_counts(tmp_path, capsys, saved_model
     """eval's usage is over its own episodes; beside a run's usage_eval.npz it says `plot` counts those instead."""
     from stable_baselines3.common.env_util import make_vec_env
 
-    from sb3_primitives.usage import evaluate_usage
+    from sb3_primitives.analysis.usage import evaluate_usage
 
     shutil.copy(saved_models / "primitives.zip", tmp_path / "model.zip")
     argv = ["eval", "--env", FR, "--model", str(tmp_path / "model.zip"), "--episodes", "2", "--n-envs", "1", "--one-mode",
@@ -756,14 +757,14 @@ def test_train_help_names_n_and_key_value(capsys):
 
 
 def test_plot_subcommand_registered():
-    """``plot`` comes from sb3_primitives.plots.register_cli when that module exists."""
+    """``plot`` comes from sb3_primitives.analysis.plots.register_cli when that module exists."""
     from sb3_primitives.cli import build_parser
 
     parser = build_parser()
     choices = next(action.choices for action in parser._subparsers._group_actions)  # type: ignore[union-attr]
     assert {"train", "eval"} <= set(choices)
     try:
-        import sb3_primitives.plots as plots
+        import sb3_primitives.analysis.plots as plots
     except ModuleNotFoundError:
         assert "plot" not in choices
     else:

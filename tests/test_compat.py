@@ -12,7 +12,7 @@ import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from sb3_primitives import A2C, PPO, RecurrentPrimitivesPPO
-from sb3_primitives.on_policy import SB3_SOURCE_HASHES, SB3_VERSION
+from sb3_primitives.common.on_policy import SB3_SOURCE_HASHES, SB3_VERSION
 
 DATA = pathlib.Path(__file__).parent / "data"
 
@@ -103,7 +103,7 @@ def test_copied_sb3_code_matches_installed_sb3():
     changed = [name for name, function in sources.items() if _source_hash(function) != SB3_SOURCE_HASHES[name]]
     assert not changed, (
         f"stable-baselines3 {sb3.__version__} changed {changed} (the copies follow {SB3_VERSION}): port the changes into "
-        "sb3_primitives/on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
+        "sb3_primitives/common/on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
     )
 
 

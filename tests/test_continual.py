@@ -1,4 +1,4 @@
-"""The continual-learning runner (sb3_primitives/continual.py, paper appendix E)."""
+"""The continual-learning runner (sb3_primitives/tools/continual.py, paper appendix E)."""
 
 import json
 
@@ -9,7 +9,7 @@ import stable_baselines3 as sb3
 from gymnasium import spaces
 
 from sb3_primitives import A2C
-from sb3_primitives.continual import ContinualResult, Stage, four_rooms_stages, run_continual
+from sb3_primitives.tools.continual import ContinualResult, Stage, four_rooms_stages, run_continual
 
 
 class OneStepEnv(gym.Env):
@@ -88,7 +88,7 @@ def test_run_continual_custom_evaluate_function():
 
 
 def test_run_continual_between_stages_changes_the_model():
-    from sb3_primitives.transfer import add_primitives
+    from sb3_primitives.tools.transfer import add_primitives
 
     def grow(model, stage, env):
         return add_primitives(model, copies=[0])

@@ -18,7 +18,7 @@ from stable_baselines3.common.preprocessing import is_image_space, preprocess_ob
 from torch.func import functional_call, stack_module_state, vmap
 
 import sb3_primitives.envs as E
-from sb3_primitives.ensemble import StackedExtractor
+from sb3_primitives.common.ensemble import StackedExtractor
 from sb3_primitives.envs import (
     FOUR_ROOMS_GOAL_SETS,
     FOUR_ROOMS_GOALS,

@@ -1,4 +1,4 @@
-"""sb3_primitives.evaluation: Wilson interval, unbiased episode counting over a VecEnv, per-primitive usage."""
+"""sb3_primitives.analysis.evaluation: Wilson interval, unbiased episode counting over a VecEnv, per-primitive usage."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +10,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 from sb3_primitives import PPO
-from sb3_primitives.evaluation import SuccessResult, evaluate_success, wilson_interval
+from sb3_primitives.analysis.evaluation import SuccessResult, evaluate_success, wilson_interval
 
 th.set_num_threads(1)
 

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_primitives.checks import OptionError
 from sb3_primitives.cli import main
+from sb3_primitives.common.checks import OptionError
 from sb3_primitives.experiments import (
     Phase,
     Protocol,

@@ -20,10 +20,11 @@ import pytest
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
-from sb3_primitives import A2C, MLSHPPO, PPO, OptionCriticPPO, RecurrentPrimitivesA2C, RecurrentPrimitivesPPO, files
+from sb3_primitives import A2C, MLSHPPO, PPO, OptionCriticPPO, RecurrentPrimitivesA2C, RecurrentPrimitivesPPO
 from sb3_primitives.cli import main
+from sb3_primitives.common import files
+from sb3_primitives.common.vec_env import EnvWorkerError
 from sb3_primitives.experiments import Protocol, make_specs, run_all, run_one, run_status, runner
-from sb3_primitives.vec_env import EnvWorkerError
 
 ALGOS = [PPO, A2C, RecurrentPrimitivesPPO, RecurrentPrimitivesA2C, OptionCriticPPO, MLSHPPO]
 TINY = Protocol(budget=128, eval_freq=64, n_eval_episodes=4, n_eval_envs=2, env_kwargs=dict(max_steps=20))
@@ -118,7 +119,7 @@ def test_disk_full_keeps_the_previous_model(algo, tmp_path, monkeypatch):
 
 
 def test_disk_full_text_files_and_usage(tmp_path, monkeypatch):
-    from sb3_primitives.usage import UsageEvaluation
+    from sb3_primitives.analysis.usage import UsageEvaluation
 
     files.write_json_atomic(tmp_path / "result.json", {"a": 1})
 

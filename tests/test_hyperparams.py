@@ -7,8 +7,8 @@ import torch as th
 import yaml
 
 from sb3_primitives.cli import algorithms, get_algo_class, load_hyperparams, make_env, prepare_hyperparams
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy
 from sb3_primitives.envs import ANT_IDS, DEPRECATED_IDS, ENV_IDS, MINIGRID_IDS
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
 from sb3_primitives.zoo import HYPERPARAMS_DIR, ZOO_ALGOS
 
 th.set_num_threads(1)

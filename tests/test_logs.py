@@ -1,4 +1,4 @@
-"""sb3_primitives.logs on small hand-written run folders: known numbers in, known curves out (real runs: test_plots.py)."""
+"""sb3_primitives.analysis.logs on small hand-written run folders: known numbers in, known curves out (runs: test_plots)."""
 
 import json
 import os
@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from sb3_primitives.logs import (
+from sb3_primitives.analysis.logs import (
     EVALUATION,
     TRAINING,
     curve_source,

@@ -11,7 +11,7 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError
+from sb3_primitives.common.checks import OptionError
 from sb3_primitives.envs.bandits import MovingBanditsEnv
 from sb3_primitives.mlsh import (
     MLSHPPO,
@@ -330,8 +330,8 @@ def test_learning_fixed_task():
 
 def test_usage_callback(tmp_path):
     """The package's usage callback records sub-policy usage and the decision / switch rates per rollout."""
-    from sb3_primitives.callbacks import PrimitiveUsageCallback
-    from sb3_primitives.usage import load_usage
+    from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+    from sb3_primitives.analysis.usage import load_usage
 
     model = _model()
     callback = PrimitiveUsageCallback(log_dir=str(tmp_path))

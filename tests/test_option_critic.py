@@ -16,7 +16,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from torch import nn
 
 import sb3_primitives
-from sb3_primitives.checks import OptionError
+from sb3_primitives.common.checks import OptionError
 from sb3_primitives.option_critic import OptionCriticPolicy, OptionCriticPPO, option_usage_statistics
 
 # the 2-goal Four-rooms task (its id is being renamed: the new one where registered, else the old one)
@@ -408,8 +408,8 @@ def test_example_smoke(tmp_path):
 
 def test_usage_callback(tmp_path):
     """The package's usage callback records option usage and durations per rollout (primitive_usage.jsonl)."""
-    from sb3_primitives.callbacks import PrimitiveUsageCallback
-    from sb3_primitives.usage import load_usage
+    from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+    from sb3_primitives.analysis.usage import load_usage
 
     model = small_model(n_steps=32)
     callback = PrimitiveUsageCallback(log_dir=str(tmp_path))

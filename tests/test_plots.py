@@ -14,12 +14,12 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
 import sb3_primitives
-import sb3_primitives.logs
-import sb3_primitives.plots
-import sb3_primitives.usage
-from sb3_primitives.callbacks import PrimitiveUsageCallback
-from sb3_primitives.logs import learning_curves, load_curve
-from sb3_primitives.plots import (
+import sb3_primitives.analysis.logs
+import sb3_primitives.analysis.plots
+import sb3_primitives.analysis.usage
+from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
+from sb3_primitives.analysis.logs import learning_curves, load_curve
+from sb3_primitives.analysis.plots import (
     embed_2d,
     information_over_training,
     plot_embedding,
@@ -31,7 +31,7 @@ from sb3_primitives.plots import (
     primitive_colors,
     register_cli,
 )
-from sb3_primitives.usage import evaluate_usage, load_usage, spatial_usage, task_boundaries, usage_per_task
+from sb3_primitives.analysis.usage import evaluate_usage, load_usage, spatial_usage, task_boundaries, usage_per_task
 
 K = 3
 RUN_KWARGS = dict(n_steps=32, batch_size=64, n_epochs=1, learning_rate=3e-3)
@@ -43,8 +43,10 @@ ENV_KWARGS = dict(max_steps=20)  # short episodes: many monitor rows in a few hu
 def figures(monkeypatch):
     """The matplotlib figures the plots save (to look at their titles, legends and artists), in order."""
     saved = []
-    save = sb3_primitives.plots._save
-    monkeypatch.setattr(sb3_primitives.plots, "_save", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1])
+    save = sb3_primitives.analysis.plots._save
+    monkeypatch.setattr(
+        sb3_primitives.analysis.plots, "_save", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1]
+    )
     return saved
 
 
@@ -220,14 +222,14 @@ def test_colors():
 
 def test_old_import_paths():
     """The data functions plots.py defined before logs.py / usage.py existed still import from it, as the same objects."""
-    from sb3_primitives.plots import learning_curves as old_learning_curves
+    from sb3_primitives.analysis.plots import learning_curves as old_learning_curves
 
-    assert old_learning_curves is sb3_primitives.logs.learning_curves
-    moved = {"load_curve": sb3_primitives.logs, "read_monitor": sb3_primitives.logs, "read_progress": sb3_primitives.logs}
-    moved.update(dict.fromkeys(["spatial_usage", "task_boundaries", "usage_per_task"], sb3_primitives.usage))
+    assert old_learning_curves is sb3_primitives.analysis.logs.learning_curves
+    moved = dict.fromkeys(["load_curve", "read_monitor", "read_progress"], sb3_primitives.analysis.logs)
+    moved.update(dict.fromkeys(["spatial_usage", "task_boundaries", "usage_per_task"], sb3_primitives.analysis.usage))
     for name, module in moved.items():
-        assert name in sb3_primitives.plots.__all__
-        assert getattr(sb3_primitives.plots, name) is getattr(module, name), name
+        assert name in sb3_primitives.analysis.plots.__all__
+        assert getattr(sb3_primitives.analysis.plots, name) is getattr(module, name), name
 
 
 def test_plot_a_cli_run_folder_every_figure(tmp_path, capsys):

@@ -15,9 +15,9 @@ from stable_baselines3.common.envs import (
 )
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsembleCnnPolicy, InfoBottleneckEnsemblePolicy
-from sb3_primitives.distributions import DETERMINISTIC_ACTIONS, SELECTION_MODES, PrimitiveMixtureDistribution
-from sb3_primitives.ensemble import PrimitiveAxis
-from sb3_primitives.losses import (
+from sb3_primitives.common.distributions import DETERMINISTIC_ACTIONS, SELECTION_MODES, PrimitiveMixtureDistribution
+from sb3_primitives.common.ensemble import PrimitiveAxis
+from sb3_primitives.common.losses import (
     REWARD_SHARE_SCALES,
     a2c_surrogate,
     information_terms,
@@ -522,7 +522,7 @@ def test_bad_arguments_algorithm():
 
 def test_normalize_advantages():
     """shared: the normalised totals are SB3's normalised advantage; per_primitive: every column has unit scale."""
-    from sb3_primitives.losses import normalize_advantages
+    from sb3_primitives.common.losses import normalize_advantages
 
     th.manual_seed(0)
     advantages_k = th.randn(64, 3) * th.tensor([1.0, 0.1, 5.0]) + 2.0
@@ -561,7 +561,7 @@ def test_encoder_log_std_max():
 
 def test_selection_temperature():
     """The bisection finds the tau at which the mean entropy of softmax(L / tau) is the target."""
-    from sb3_primitives.losses import selection_temperature
+    from sb3_primitives.common.losses import selection_temperature
 
     th.manual_seed(0)
     costs = th.randn(500, 3) * 0.05 + 2.5
@@ -578,7 +578,7 @@ def test_selection_temperature():
 
 
 def test_balance_loss():
-    from sb3_primitives.losses import balance_loss
+    from sb3_primitives.common.losses import balance_loss
 
     one_primitive = th.tensor([[1.0, 0.0], [1.0, 0.0]])
     assert balance_loss(one_primitive).item() == pytest.approx(np.log(2))
@@ -633,7 +633,7 @@ def test_encoder_log_std_soft_clamp():
 
 
 def test_coherence_loss():
-    from sb3_primitives.losses import coherence_loss
+    from sb3_primitives.common.losses import coherence_loss
 
     previous = th.tensor([[1.0, 0.0], [0.0, 0.0], [0.5, 0.5]])  # the second step has no predecessor
     same = th.tensor([[1.0 - 1e-6, 1e-6], [0.3, 0.7], [0.5, 0.5]]).log()

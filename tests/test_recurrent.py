@@ -15,8 +15,8 @@ from stable_baselines3.common.envs import IdentityEnvBox
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_primitives import PPO
-from sb3_primitives.checks import OptionError
-from sb3_primitives.distributions import SELECTION_MODES
+from sb3_primitives.common.checks import OptionError
+from sb3_primitives.common.distributions import SELECTION_MODES
 from sb3_primitives.envs.memory import CueMemoryEnv
 from sb3_primitives.recurrent import (
     BatchedRNNCell,
@@ -362,7 +362,7 @@ def _deterministic_rollout(model, obs: np.ndarray, n_steps: int = 3) -> np.ndarr
 
 def test_transfer():
     """Copy, combine, remove, add and freeze work on the recurrent cells like on every declared primitive tensor."""
-    from sb3_primitives.transfer import add_primitives, combine, freeze_primitives, remove_primitives, transfer_to_env
+    from sb3_primitives.tools.transfer import add_primitives, combine, freeze_primitives, remove_primitives, transfer_to_env
 
     env = cue_env()
     model = RecurrentPrimitivesA2C("MlpPolicy", env, n_steps=8, seed=0, policy_kwargs=dict(SMALL, n_primitives=2))
@@ -384,7 +384,7 @@ def test_transfer():
 
 def test_usage():
     """Usage evaluation carries the states; the usage statistics are logged like the feed-forward ones."""
-    from sb3_primitives.usage import evaluate_usage
+    from sb3_primitives.analysis.usage import evaluate_usage
 
     model = RecurrentPrimitivesPPO("MlpPolicy", cue_env(), n_steps=16, batch_size=16, seed=0, policy_kwargs=SMALL)
     model.learn(32)
@@ -397,9 +397,9 @@ def test_evaluate_success_video_and_continual(tmp_path):
     """Success evaluation, videos and the continual runner carry the states of a recurrent model."""
     import gymnasium as gym
 
-    from sb3_primitives.continual import Stage, run_continual
-    from sb3_primitives.evaluation import evaluate_success
-    from sb3_primitives.video import record_rollout
+    from sb3_primitives.analysis.evaluation import evaluate_success
+    from sb3_primitives.analysis.video import record_rollout
+    from sb3_primitives.tools.continual import Stage, run_continual
 
     env_id = "Primitives-FourRooms2Goals-v0"
     model = RecurrentPrimitivesPPO(

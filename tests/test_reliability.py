@@ -23,10 +23,10 @@ from sb3_primitives import (
     RecurrentPrimitivesA2C,
     RecurrentPrimitivesPPO,
 )
-from sb3_primitives.checks import OptionError
+from sb3_primitives.analysis.usage import usage_statistics
+from sb3_primitives.common.checks import OptionError
 from sb3_primitives.mlsh import MLSHPolicy
 from sb3_primitives.option_critic import OptionCriticPolicy
-from sb3_primitives.usage import usage_statistics
 
 
 class SpaceEnv(gym.Env):

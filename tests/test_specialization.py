@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_primitives.envs  # noqa: F401  (registers the ids)
 from sb3_primitives import PPO, preset
-from sb3_primitives.usage import specialization_statistics
+from sb3_primitives.analysis.usage import specialization_statistics
 
 # rl_zoo3 hyperparams/ppo.yml CartPole-v1 (benchmarks/specialization.py TASKS["twocontext"])
 CARTPOLE_PPO = dict(n_steps=32, batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0)

@@ -1,4 +1,4 @@
-"""Plug-and-play primitives (sb3_primitives/transfer.py): combine, add, remove, freeze, transfer with observation growth."""
+"""Plug-and-play primitives (sb3_primitives.tools.transfer): combine, add, remove, freeze, transfer with observation growth."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +10,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsemblePolicy
-from sb3_primitives.transfer import (
+from sb3_primitives.tools.transfer import (
     SliceFreezingOptimizer,
     add_primitives,
     combine,

@@ -1,4 +1,4 @@
-"""sb3_primitives.usage (statistics, records, evaluate_usage) and sb3_primitives.envs.adapters (what it reads off envs)."""
+"""sb3_primitives.analysis.usage (statistics, records, evaluate_usage) and sb3_primitives.envs.adapters (what it reads)."""
 
 import gymnasium as gym
 import numpy as np
@@ -7,8 +7,7 @@ import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
-from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
-from sb3_primitives.usage import (
+from sb3_primitives.analysis.usage import (
     EVAL_FILE,
     UsageEvaluation,
     append_usage,
@@ -20,6 +19,7 @@ from sb3_primitives.usage import (
     usage_per_task,
     usage_statistics,
 )
+from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
 
 ENV_ID = "Primitives-FourRooms4Goals-v0"
 K = 3
@@ -160,7 +160,7 @@ def test_adapters_minigrid():
 
 
 def test_normalized_mutual_information():
-    from sb3_primitives.usage import normalized_mutual_information
+    from sb3_primitives.analysis.usage import normalized_mutual_information
 
     labels = np.array([0, 0, 1, 1, 0, 1, 1, 0])
     assert normalized_mutual_information(labels, labels) == pytest.approx(1.0)
@@ -183,7 +183,7 @@ def test_normalized_mutual_information():
 
 
 def test_specialization_statistics():
-    from sb3_primitives.usage import specialization_statistics
+    from sb3_primitives.analysis.usage import specialization_statistics
 
     alphas = np.array([[0.9, 0.1], [0.8, 0.2], [0.3, 0.7], [0.1, 0.9], [0.6, 0.4], [0.2, 0.8]])
     chosen = np.array([0, 0, 1, 1, 0, 1])

@@ -8,8 +8,8 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
 import sb3_primitives
-from sb3_primitives.plots import primitive_colors
-from sb3_primitives.video import annotate_frame, record_rollout
+from sb3_primitives.analysis.plots import primitive_colors
+from sb3_primitives.analysis.video import annotate_frame, record_rollout
 
 ENV_ID = "Primitives-Pickup-v0"
 K = 3

@@ -1,6 +1,6 @@
 """What a VecEnv of the grid tasks tells about the agent beyond its observation: its cell, the walls, the goal.
 
-Used by :func:`sb3_primitives.usage.evaluate_usage` (where each primitive acts). MiniGrid envs expose ``agent_pos``
+Used by :func:`sb3_primitives.analysis.usage.evaluate_usage` (where each primitive acts). MiniGrid envs expose ``agent_pos``
 (x, y) and ``grid``; Four-rooms exposes ``cells`` (the free cells, ``(row, col)``) and ``state`` (an index into them).
 Every function returns None for an env that exposes neither.
 """

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from gymnasium.envs.mujoco.ant_v5 import AntEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_float
+from sb3_primitives.common.checks import OptionError, check_bool, check_float
 
 
 class AntArenaEnv(AntEnv):

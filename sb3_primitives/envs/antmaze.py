@@ -44,7 +44,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium_robotics.envs.maze.ant_maze_v5 import AntMazeEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
 
 if TYPE_CHECKING:
     from gymnasium.envs.mujoco.ant_v5 import AntEnv

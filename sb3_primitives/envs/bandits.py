@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_primitives.checks import check_choice, check_float, check_int, check_optional
+from sb3_primitives.common.checks import check_choice, check_float, check_int, check_optional
 
 # action -> (dx, dy) in units of step_size; MLSH order: 0 stay, 1 +x, 2 -x, 3 +y, 4 -y
 _MOVES = ((0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))

@@ -20,7 +20,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.classic_control.cartpole import CartPoleEnv
 
-from sb3_primitives.checks import check_int, check_optional
+from sb3_primitives.common.checks import check_int, check_optional
 
 
 class TwoContextCartPoleEnv(gym.Env[np.ndarray, np.int64]):

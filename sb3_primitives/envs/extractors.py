@@ -30,7 +30,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_primitives.checks import OptionError, check_bool, check_int, check_int_list
+from sb3_primitives.common.checks import OptionError, check_bool, check_int, check_int_list
 
 
 def _is_batched(tensor: th.Tensor) -> bool:
@@ -194,7 +194,7 @@ class MiniGridFeaturesExtractor(BaseFeaturesExtractor):
         self, params: dict[str, th.Tensor], buffers: dict[str, th.Tensor], observations: dict[str, th.Tensor]
     ) -> th.Tensor:
         """
-        ``n`` copies at once from their stacked parameters (:class:`~sb3_primitives.ensemble.StackedExtractor` calls
+        ``n`` copies at once from their stacked parameters (:class:`~sb3_primitives.common.ensemble.StackedExtractor` calls
         it instead of ``vmap``): the convolutions as one convolution with ``n`` times the channels (the first) and
         grouped ones (``groups=n``) after it, the GRU as batched matmuls. The same features as ``forward`` per copy.
 

@@ -29,7 +29,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_primitives.checks import OptionError, check_choice, check_float, check_int, check_int_list, check_optional
+from sb3_primitives.common.checks import OptionError, check_choice, check_float, check_int, check_int_list, check_optional
 
 FOUR_ROOMS_LAYOUT = """\
 wwwwwwwwwwwww

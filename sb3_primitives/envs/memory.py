@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from sb3_primitives.checks import check_int
+from sb3_primitives.common.checks import check_int
 
 
 class CueMemoryEnv(gym.Env):

@@ -51,7 +51,7 @@ from minigrid.envs.unlock import UnlockEnv as _MiniGridUnlockEnv
 from minigrid.envs.unlockpickup import UnlockPickupEnv as _MiniGridUnlockPickupEnv
 from minigrid.minigrid_env import MiniGridEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_int
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_int
 
 PAD_TOKEN = "<pad>"
 

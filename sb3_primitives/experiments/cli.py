@@ -16,7 +16,7 @@ import ast
 import sys
 from typing import Any
 
-from sb3_primitives.checks import OptionError
+from sb3_primitives.common.checks import OptionError
 
 
 def _key_values(items: list[str], option: str) -> dict[str, Any]:
@@ -61,8 +61,8 @@ def _warn(line: str) -> None:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """The ``reproduce`` sub-command (``func`` of its parser)."""
-    from sb3_primitives import progress as bars
     from sb3_primitives.cli import CLIError
+    from sb3_primitives.common import progress as bars
     from sb3_primitives.experiments import report, runner
     from sb3_primitives.experiments.definitions import Protocol, get_experiment
 

@@ -25,8 +25,8 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
-from sb3_primitives.continual import FOUR_ROOMS_THRESHOLDS
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+from sb3_primitives.tools.continual import FOUR_ROOMS_THRESHOLDS
 
 ENTRIES = ("new", "continue", "transfer", "copy", "copies")
 

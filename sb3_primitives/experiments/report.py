@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_primitives.checks import OptionError
+from sb3_primitives.common.checks import OptionError
+from sb3_primitives.common.files import save_atomic, write_text_atomic
 from sb3_primitives.experiments import stats
-from sb3_primitives.files import save_atomic, write_text_atomic
 
 REPS = 2000
 

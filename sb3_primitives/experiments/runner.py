@@ -54,9 +54,10 @@ from stable_baselines3.common.callbacks import ProgressBarCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives import progress as bars
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_int, check_optional
-from sb3_primitives.evaluation import evaluate_success
+from sb3_primitives.analysis.evaluation import evaluate_success
+from sb3_primitives.common import progress as bars
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_int, check_optional
+from sb3_primitives.common.files import corrupt_file, read_json, save_atomic, write_json_atomic, write_text_atomic
 from sb3_primitives.experiments.definitions import (
     METHODS,
     PPO_MLSH,
@@ -68,7 +69,6 @@ from sb3_primitives.experiments.definitions import (
     get_experiment,
     minigrid_policy_kwargs,
 )
-from sb3_primitives.files import corrupt_file, read_json, save_atomic, write_json_atomic, write_text_atomic
 
 _TRAIN, _EVAL, _MODEL = 0, 1, 2
 CHECKPOINTS = "checkpoints"
@@ -135,18 +135,9 @@ def make_specs(
 
 
 def _algo_class(experiment: Experiment, method: Method) -> type[BaseAlgorithm]:
-    import sb3_primitives
+    from sb3_primitives import registry
 
-    ppo = experiment.algo == "ppo"
-    if method.family == "primitives":
-        return sb3_primitives.PPO if ppo else sb3_primitives.A2C
-    if method.family == "recurrent":
-        return sb3_primitives.RecurrentPrimitivesPPO if ppo else sb3_primitives.RecurrentPrimitivesA2C
-    if method.family == "option_critic":
-        return sb3_primitives.OptionCriticPPO
-    if method.family == "mlsh":
-        return sb3_primitives.MLSHPPO
-    return sb3.PPO if ppo else sb3.A2C
+    return registry.get_algorithm(registry.algorithm_name(method.family, experiment.algo))
 
 
 def _new_model(spec: RunSpec, phase_index: int, env: VecEnv) -> BaseAlgorithm:
@@ -182,7 +173,7 @@ def _new_model(spec: RunSpec, phase_index: int, env: VecEnv) -> BaseAlgorithm:
 
 def _enter_phase(spec: RunSpec, phase_index: int, folder: Path, env: VecEnv) -> BaseAlgorithm:
     """The phase's first model: new, or made from its start phase's final model (the method's entry)."""
-    from sb3_primitives.transfer import combine, transfer_to_env
+    from sb3_primitives.tools.transfer import combine, transfer_to_env
 
     experiment, method = spec.experiment, METHODS[spec.method]
     phase = experiment.phases[phase_index]
@@ -266,7 +257,7 @@ def _load_model(cls: type[BaseAlgorithm], path: Path, **kwargs: Any) -> BaseAlgo
 
 
 def _remove_temporaries(folder: Path) -> None:
-    """Remove the temporary files a killed writer left (``.<name>.<random>.tmp<suffix>``, :mod:`sb3_primitives.files`)."""
+    """Remove the temporary files a killed writer left (``.<name>.<random>.tmp<suffix>``, common/files.py)."""
     for path in [*folder.glob(".*.tmp*"), *(folder / CHECKPOINTS).glob(".*.tmp*")]:
         path.unlink(missing_ok=True)
 
@@ -578,7 +569,7 @@ def run_all(
     :param backend: ``"local"`` (a process pool) or ``"ray"`` (one task per run)
     :param address: Ray: the cluster's address (``ray.init(address=...)``; None: a running ``ray.init`` of this
         process, else a local instance)
-    :param progress: Called with each run's outcome as it ends (print with :func:`sb3_primitives.progress.write`
+    :param progress: Called with each run's outcome as it ends (print with :func:`sb3_primitives.common.progress.write`
         when ``progress_bar`` is on, so that the line goes above the bars)
     :param progress_bar: Show tqdm bars on stderr: the finished runs; with ``n_jobs=1`` also the running one's frames
         and evaluations (:func:`run_one`); nothing without tqdm

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from sb3_primitives.checks import OptionError, check_float, check_int
+from sb3_primitives.common.checks import OptionError, check_float, check_int
 
 
 def _matrix(scores: ArrayLike, name: str = "scores") -> np.ndarray:

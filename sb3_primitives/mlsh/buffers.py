@@ -24,7 +24,7 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_primitives.checks import check_int
+from sb3_primitives.common.checks import check_int
 
 
 class MLSHRolloutBufferSamples(NamedTuple):

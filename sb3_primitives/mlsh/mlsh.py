@@ -44,7 +44,7 @@ from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedul
 from stable_baselines3.common.utils import FloatSchedule, explained_variance, obs_as_tensor, update_learning_rate
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import (
+from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
     check_finite_actions,
@@ -55,11 +55,11 @@ from sb3_primitives.checks import (
     check_int,
     check_optional,
 )
-from sb3_primitives.files import atomic_save
+from sb3_primitives.common.files import atomic_save
+from sb3_primitives.common.vec_env import step_env
 from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
 from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
-from sb3_primitives.vec_env import step_env
 
 SelfMLSHPPO = TypeVar("SelfMLSHPPO", bound="MLSHPPO")
 

@@ -4,8 +4,8 @@
 - **Master** ``pi_theta(k | s)``: an SB3-style MLP actor-critic whose "action" is the index of a sub-policy
   (Categorical over K) with its own value head. It is re-initialised for every task (:meth:`MLSHPolicy.reset_master`).
 - **Sub-policies** ``pi_phi_k(a | s)``: K actor-critics stored on a leading axis with this package's batched ensemble
-  pieces (:class:`~sb3_primitives.ensemble.StackedExtractor`, :class:`~sb3_primitives.ensemble.BatchedMLP`,
-  :class:`~sb3_primitives.ensemble.BatchedLinear`): all K run in one call, the chosen one's row is gathered.
+  pieces (:class:`~sb3_primitives.common.ensemble.StackedExtractor`, :class:`~sb3_primitives.common.ensemble.BatchedMLP`,
+  :class:`~sb3_primitives.common.ensemble.BatchedLinear`): all K run in one call, the chosen one's row is gathered.
 - The chosen sub-policy acts for ``macro_duration`` steps, then the master chooses again; an episode start also
   forces a new choice. The per-env state ``(chosen, remaining)`` is what :meth:`MLSHPolicy.predict` carries (like
   sb3-contrib's recurrent ``predict``): ``remaining`` is the number of steps the current sub-policy still acts before
@@ -32,8 +32,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Flatten
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_int_list
-from sb3_primitives.ensemble import BatchedLinear, BatchedMLP, StackedExtractor
+from sb3_primitives.common.checks import OptionError, check_bool, check_float, check_int, check_int_list
+from sb3_primitives.common.ensemble import BatchedLinear, BatchedMLP, StackedExtractor
 
 MLSHState = tuple[np.ndarray, np.ndarray]  # (chosen, remaining), each (n_envs,) int64
 

@@ -18,7 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError, check_int
+from sb3_primitives.common.checks import OptionError, check_int
 
 
 @runtime_checkable

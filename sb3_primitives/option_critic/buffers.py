@@ -26,7 +26,7 @@ from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_primitives.checks import check_choice, check_int
+from sb3_primitives.common.checks import check_choice, check_int
 
 OPTION_ADVANTAGES = ("critic", "return")
 
@@ -174,7 +174,7 @@ class OptionRolloutBuffer(_OptionFieldsMixin, RolloutBuffer):
     """
 
 
-# misc: as in sb3_primitives.buffers, the mixin's get / _get_samples override DictRolloutBuffer's
+# misc: as in sb3_primitives.common.buffers, the mixin's get / _get_samples override DictRolloutBuffer's
 class OptionDictRolloutBuffer(_OptionFieldsMixin, DictRolloutBuffer):  # type: ignore[misc]
     """SB3's ``DictRolloutBuffer`` plus the option fields (same arguments as :class:`OptionRolloutBuffer`)."""
 

@@ -2,8 +2,8 @@
 
 Networks (Bacon et al. 2017, sec. 3; Klissarov et al. 2017, sec. 3), all on one shared features extractor:
 
-- ``K`` intra-option policies ``pi_o(a | s)``: one :class:`~sb3_primitives.ensemble.BatchedMLP` trunk and one
-  :class:`~sb3_primitives.ensemble.BatchedLinear` head, stacked on a leading option axis, so a single forward gives the
+- ``K`` intra-option policies ``pi_o(a | s)``: one :class:`~sb3_primitives.common.ensemble.BatchedMLP` trunk and one
+  :class:`~sb3_primitives.common.ensemble.BatchedLinear` head, stacked on a leading option axis, so a single forward gives the
   ``(K, B, ...)`` parameters of every option. Categorical (``Discrete``) or diagonal Gaussian with a state-independent
   log-std per option (``Box``).
 - Option values ``Q_Omega(s, o)``: an MLP with ``K`` outputs (``net_arch["vf"]``).
@@ -16,7 +16,7 @@ Networks (Bacon et al. 2017, sec. 3; Klissarov et al. 2017, sec. 3), all on one 
 
   ``V_Omega(s) = sum_o pi_Omega(o | s) Q_Omega(s, o)`` in both cases (the greedy max of Bacon et al. when epsilon is 0).
 
-  These two or three networks are also stacked (:class:`~sb3_primitives.ensemble.BatchedMLP`): one call each.
+  These two or three networks are also stacked (:class:`~sb3_primitives.common.ensemble.BatchedMLP`): one call each.
 
 Acting (:meth:`OptionCriticPolicy.act`): at an episode start the option is drawn from ``pi_Omega``; otherwise the
 previous option ``o`` terminates with probability ``beta_o(s)`` and, if it does, a new option is drawn from
@@ -37,8 +37,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int
-from sb3_primitives.ensemble import BatchedLinear, BatchedMLP
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_float, check_int
+from sb3_primitives.common.ensemble import BatchedLinear, BatchedMLP
 
 OPTION_POLICIES = ("softmax", "epsilon_greedy")
 NET_ARCH_KEYS = ("pi", "vf")

@@ -48,7 +48,7 @@ from stable_baselines3.common.utils import FloatSchedule, explained_variance, ob
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_primitives.checks import (
+from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
     check_choice,
@@ -60,7 +60,8 @@ from sb3_primitives.checks import (
     check_int,
     check_optional,
 )
-from sb3_primitives.files import atomic_save
+from sb3_primitives.common.files import atomic_save
+from sb3_primitives.common.vec_env import step_env
 from sb3_primitives.option_critic.buffers import (
     OPTION_ADVANTAGES,
     OptionDictRolloutBuffer,
@@ -73,7 +74,6 @@ from sb3_primitives.option_critic.policies import (
     OptionCriticPolicy,
     check_action_space,
 )
-from sb3_primitives.vec_env import step_env
 
 SelfOptionCriticPPO = TypeVar("SelfOptionCriticPPO", bound="OptionCriticPPO")
 OPTION_VALUES = ("sampled", "expected")

@@ -1,8 +1,8 @@
 """Rollout buffers of the recurrent primitives: sb3-contrib's recurrent buffers (their storage of the states and
-their sequence minibatching) with the per-primitive fields of :mod:`sb3_primitives.buffers`.
+their sequence minibatching) with the per-primitive fields of :mod:`sb3_primitives.common.buffers`.
 
 A minibatch holds its B steps unpadded, in sequence order, like the feed-forward samples (so the competitive update
-is the same code), plus :class:`~sb3_primitives.ensemble.SequenceInputs`: the cells' states at each sequence's first
+is the same code), plus :class:`~sb3_primitives.common.ensemble.SequenceInputs`: the cells' states at each sequence's first
 step and the padded layout (sb3-contrib's ``create_sequencers``) that the cells run over.
 """
 
@@ -15,8 +15,8 @@ from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.type_aliases import TensorDict
 from stable_baselines3.common.vec_env import VecNormalize
 
-from sb3_primitives.buffers import _PrimitiveFieldsMixin
-from sb3_primitives.ensemble import RecurrentState, SequenceInputs
+from sb3_primitives.common.buffers import _PrimitiveFieldsMixin
+from sb3_primitives.common.ensemble import RecurrentState, SequenceInputs
 
 
 class RecurrentPrimitivesRolloutBufferSamples(NamedTuple):

@@ -8,7 +8,7 @@ from typing import Any
 import torch as th
 from torch import nn
 
-from sb3_primitives.ensemble import PrimitiveAxis, PrimitiveEnsemble, RecurrentState
+from sb3_primitives.common.ensemble import PrimitiveAxis, PrimitiveEnsemble, RecurrentState
 
 RNN_TYPES = ("gru", "lstm")
 
@@ -158,7 +158,7 @@ class _Recurrence(th.autograd.Function):
 
 class RecurrentPrimitiveEnsemble(PrimitiveEnsemble):
     """
-    :class:`~sb3_primitives.ensemble.PrimitiveEnsemble` with a recurrent cell per extractor instance between the
+    :class:`~sb3_primitives.common.ensemble.PrimitiveEnsemble` with a recurrent cell per extractor instance between the
     extractor and the trunks: ``features -> [cell(features[:R]), features[R:]] -> trunks``, where ``R`` is the
     extractor's ``recurrent_features_dim`` (all features when it has none; the MiniGrid extractor routes the image
     through the cell and concatenates the mission encoding after it, as the paper's observation-rnn and goal encoder).

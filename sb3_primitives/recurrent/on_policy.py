@@ -1,7 +1,7 @@
 """What RecurrentPrimitivesPPO and RecurrentPrimitivesA2C share: rollouts that carry the cells' states.
 
 ``collect_rollouts`` reproduces sb3-contrib 2.9.2's ``RecurrentPPO.collect_rollouts`` in its line order, with the
-per-primitive lines of :class:`sb3_primitives.on_policy.PrimitivesOnPolicyMixin` (marked ``# primitives:``). The update
+per-primitive lines of :class:`sb3_primitives.common.on_policy.PrimitivesOnPolicyMixin` (marked ``# primitives:``). The update
 is the feed-forward one: the recurrent buffer's minibatches carry their sequences, which the policy runs.
 """
 
@@ -15,12 +15,12 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import check_finite_actions, check_finite_step
-from sb3_primitives.ensemble import RecurrentState
-from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
+from sb3_primitives.common.checks import check_finite_actions, check_finite_step
+from sb3_primitives.common.ensemble import RecurrentState
+from sb3_primitives.common.on_policy import PrimitivesOnPolicyMixin
+from sb3_primitives.common.vec_env import step_env
 from sb3_primitives.recurrent.buffers import RecurrentPrimitivesDictRolloutBuffer, RecurrentPrimitivesRolloutBuffer
 from sb3_primitives.recurrent.policies import RecurrentInfoBottleneckEnsemblePolicy
-from sb3_primitives.vec_env import step_env
 
 # sb3-contrib code reproduced here and in policies.predict_primitive; tests/test_compat.py checks the installed copies.
 SB3_CONTRIB_VERSION = "2.9.2"

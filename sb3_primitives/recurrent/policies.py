@@ -13,9 +13,9 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import PyTorchObs
 
-from sb3_primitives.checks import check_choice, check_int
-from sb3_primitives.ensemble import RecurrentState
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.common.checks import check_choice, check_int
+from sb3_primitives.common.ensemble import RecurrentState
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy
 from sb3_primitives.recurrent.ensemble import RNN_TYPES, RecurrentPrimitiveEnsemble
 
 NumpyState = tuple[np.ndarray, np.ndarray]
@@ -23,7 +23,7 @@ NumpyState = tuple[np.ndarray, np.ndarray]
 
 class RecurrentInfoBottleneckEnsemblePolicy(InfoBottleneckEnsemblePolicy):
     """
-    :class:`~sb3_primitives.policies.InfoBottleneckEnsemblePolicy` whose primitives each own a recurrent cell after
+    :class:`~sb3_primitives.common.policies.InfoBottleneckEnsemblePolicy` whose primitives each own a recurrent cell after
     their features extractor (the paper's observation-rnn, appendix C-F). Trained by
     :class:`~sb3_primitives.recurrent.RecurrentPrimitivesPPO` / ``RecurrentPrimitivesA2C``.
 

@@ -1,25 +1,26 @@
-"""PrimitivesA2C: SB3's A2C with the competitive information-bottleneck update (the paper's main algorithm, §3.4)."""
+"""PrimitivesPPO: SB3's PPO with the competitive information-bottleneck update (paper §3, docs/DESIGN.md §2)."""
 
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
-from stable_baselines3 import A2C as SB3A2C
+from stable_baselines3 import PPO as SB3PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 
-from sb3_primitives.losses import a2c_surrogate
-from sb3_primitives.on_policy import PrimitivesOnPolicyMixin
-from sb3_primitives.policies import POLICY_ALIASES, InfoBottleneckEnsemblePolicy
+from sb3_primitives.common.losses import ppo_surrogate
+from sb3_primitives.common.on_policy import PrimitivesOnPolicyMixin
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.ppo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
-SelfPrimitivesA2C = TypeVar("SelfPrimitivesA2C", bound="PrimitivesA2C")
+SelfPrimitivesPPO = TypeVar("SelfPrimitivesPPO", bound="PrimitivesPPO")
 
 
-class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
+class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
     """
-    Advantage Actor Critic with competitive ensembles of information-constrained primitives.
+    Proximal Policy Optimization with competitive ensembles of information-constrained primitives.
 
-    Takes every argument of ``stable_baselines3.A2C`` (same meaning, same defaults: RMSprop), plus:
+    Takes every argument of ``stable_baselines3.PPO`` (same meaning, same defaults), plus:
 
     :param beta_ind: Weight of the individual information cost ``sum_k L_k`` (paper eq. 5; grid {0.001, 0.005, 0.009})
     :param beta_reg: Weight of ``L_reg = sum_k alpha_k L_k`` (paper §3.3; same grid)
@@ -42,28 +43,34 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = dict(POLICY_ALIASES)
-    # A2C: one gradient step on the whole rollout, no clipping, no early stopping.
-    target_kl = None
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+        "InfoBottleneckEnsemblePolicy": InfoBottleneckEnsemblePolicy,
+    }
 
     def __init__(
         self,
         policy: str | type[InfoBottleneckEnsemblePolicy],
         env: GymEnv | str,
-        learning_rate: float | Schedule = 7e-4,
-        n_steps: int = 5,
+        learning_rate: float | Schedule = 3e-4,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 10,
         gamma: float = 0.99,
-        gae_lambda: float = 1.0,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = None,
+        normalize_advantage: bool = True,
         ent_coef: float = 0.0,
         vf_coef: float = 0.5,
         max_grad_norm: float = 0.5,
-        rms_prop_eps: float = 1e-5,
-        use_rms_prop: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
-        normalize_advantage: bool = False,
+        target_kl: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
         policy_kwargs: dict[str, Any] | None = None,
@@ -82,7 +89,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         _init_setup_model: bool = True,
     ):
         if use_sde:
-            raise ValueError("use_sde=True is not supported by PrimitivesA2C: use use_sde=False")
+            raise ValueError("use_sde=True is not supported by PrimitivesPPO: use use_sde=False")
         self._init_primitives(
             beta_ind,
             beta_reg,
@@ -99,18 +106,21 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
             env,
             learning_rate=learning_rate,
             n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
             gamma=gamma,
             gae_lambda=gae_lambda,
+            clip_range=clip_range,
+            clip_range_vf=clip_range_vf,
+            normalize_advantage=normalize_advantage,
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
-            rms_prop_eps=rms_prop_eps,
-            use_rms_prop=use_rms_prop,
             use_sde=use_sde,
             sde_sample_freq=sde_sample_freq,
             rollout_buffer_class=rollout_buffer_class,
             rollout_buffer_kwargs=rollout_buffer_kwargs,
-            normalize_advantage=normalize_advantage,
+            target_kl=target_kl,
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             policy_kwargs=policy_kwargs,
@@ -122,26 +132,34 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
 
     @property
     def _n_train_epochs(self) -> int:
-        return 1
+        return self.n_epochs
 
     @property
     def _train_batch_size(self) -> int | None:
-        return None
+        return self.batch_size
+
+    def _clip_ranges(self) -> tuple[float | None, float | None]:
+        clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
+        clip_range_vf = None
+        if self.clip_range_vf is not None:
+            clip_range_vf = self.clip_range_vf(self._current_progress_remaining)  # type: ignore[operator]
+        return clip_range, clip_range_vf
 
     def _policy_loss(
         self, log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float | None = None
     ) -> tuple[th.Tensor, th.Tensor | None]:
-        return a2c_surrogate(log_prob_k, advantages_k), None
+        assert clip_range is not None
+        return ppo_surrogate(log_prob_k, old_log_prob, advantages_k, clip_range)
 
     def learn(
-        self: SelfPrimitivesA2C,
+        self: SelfPrimitivesPPO,
         total_timesteps: int,
         callback: MaybeCallback = None,
-        log_interval: int = 100,
-        tb_log_name: str = "PrimitivesA2C",
+        log_interval: int = 1,
+        tb_log_name: str = "PrimitivesPPO",
         reset_num_timesteps: bool = True,
         progress_bar: bool = False,
-    ) -> SelfPrimitivesA2C:
+    ) -> SelfPrimitivesPPO:
         return super().learn(
             total_timesteps=total_timesteps,
             callback=callback,

@@ -3,7 +3,7 @@
 SB3's ``SubprocVecEnv`` talks to one process per env through a pipe; when one of them dies (killed, out of memory, a
 crash in native code), ``env.step`` raises a bare ``EOFError`` / ``BrokenPipeError`` that says neither which env nor
 what happened. :func:`step_env` turns it into a ``RuntimeError`` naming the env indices and their exit codes; the
-training stops there, and the last saved model (written atomically, :mod:`sb3_primitives.files`) is intact.
+training stops there, and the last saved model (written atomically, :mod:`sb3_primitives.common.files`) is intact.
 """
 
 from __future__ import annotations

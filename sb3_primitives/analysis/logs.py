@@ -31,7 +31,7 @@ import numpy as np
 from stable_baselines3.common.monitor import get_monitor_files
 from stable_baselines3.common.results_plotter import window_func
 
-from sb3_primitives.checks import check_choice, check_int
+from sb3_primitives.common.checks import check_choice, check_int
 
 METRICS = ("success", "reward")
 SOURCES = ("auto", "evaluations", "progress", "monitor")

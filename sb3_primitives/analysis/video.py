@@ -2,9 +2,9 @@
 
 Each frame is the env's ``rgb_array`` render of the state in which the action was chosen (one frame per step),
 scaled up (nearest neighbour) to at least ``min_height`` pixels, with a panel underneath: MiniGrid's mission (when the
-env has one), the step, the acting primitive in its colour (the colours of :func:`sb3_primitives.plots.primitive_colors`)
-and one bar per primitive for ``alpha_k``, the acting one outlined. Drawn with PIL, written with imageio (GIF with
-Pillow, MP4 with imageio-ffmpeg).
+env has one), the step, the acting primitive in its colour (the colours of
+:func:`sb3_primitives.analysis.plots.primitive_colors`) and one bar per primitive for ``alpha_k``, the acting one
+outlined. Drawn with PIL, written with imageio (GIF with Pillow, MP4 with imageio-ffmpeg).
 
 MiniGrid: ``gym.make("Primitives-Pickup-v0", render_mode="rgb_array")``. MuJoCo (AntMaze) on a machine without a
 display: set ``MUJOCO_GL=egl`` (or ``osmesa``) before MuJoCo is imported.
@@ -24,8 +24,8 @@ from PIL import Image, ImageDraw, ImageFont
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_int, check_optional
-from sb3_primitives.plots import primitive_colors
+from sb3_primitives.analysis.plots import primitive_colors
+from sb3_primitives.common.checks import OptionError, check_bool, check_int, check_optional
 
 VIDEO_FORMATS = (".gif", ".mp4")
 _PANEL_HEIGHT = 64

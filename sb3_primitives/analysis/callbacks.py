@@ -1,6 +1,6 @@
 """Usage recording during training and evaluation: :class:`PrimitiveUsageCallback`.
 
-For every rollout of ``sb3_primitives.PPO`` / ``A2C`` it computes :func:`~sb3_primitives.usage.usage_statistics` of
+For every rollout of ``sb3_primitives.PPO`` / ``A2C`` it computes :func:`~sb3_primitives.analysis.usage.usage_statistics` of
 the rollout buffer, per primitive k:
 
 - ``usage_k``: share of the rollout's steps where primitive k acted (``rollout_buffer.chosen``),
@@ -11,8 +11,8 @@ the rollout buffer, per primitive k:
 (the same formulas as the algorithm's own ``primitives/*`` keys, which are logged after ``train()``), into
 
 - the JSON-lines file ``primitive_usage.jsonl`` in the log directory, one record per rollout (``phase="train"``) or
-  evaluation (``phase="eval"``); the format and its reader, :func:`~sb3_primitives.usage.load_usage`, are in
-  :mod:`sb3_primitives.usage`,
+  evaluation (``phase="eval"``); the format and its reader, :func:`~sb3_primitives.analysis.usage.load_usage`, are in
+  :mod:`sb3_primitives.analysis.usage`,
 - SB3's logger only for what the algorithm does not log itself (each figure once, under one prefix): per task
   ``primitives/<task>/usage_0``, ... (one TensorBoard curve per task) and, after an evaluation, ``eval/usage_0``,
   ``eval/alpha_0``, ``eval/info_cost_0``, ``eval/alpha_entropy`` beside SB3's ``eval/success_rate``. The training
@@ -22,13 +22,14 @@ Tasks: ``task`` is a label (``callback.task = "v1"`` between ``learn()`` calls, 
 environment of the ``VecEnv`` (multi-task training): then one record per task is written, from that task's envs.
 
 Evaluation: given as ``callback_after_eval`` of SB3's ``EvalCallback``, the callback runs
-:func:`~sb3_primitives.usage.evaluate_usage` on the ``EvalCallback``'s env (its own ``n_eval_episodes`` episodes),
+:func:`~sb3_primitives.analysis.usage.evaluate_usage` on the ``EvalCallback``'s env (its own ``n_eval_episodes`` episodes),
 records the same statistics with ``phase="eval"`` (in its mode, stochastic for the paper's tasks under
 ``sb3-primitives train``) and saves the per-step data to ``usage_eval.npz`` for
 ``sb3-primitives plot``.
 
-The usage functions this module used to define are re-exported here, so ``from sb3_primitives.callbacks import
-evaluate_usage`` (and the others in ``__all__``) keeps working; new code imports them from :mod:`sb3_primitives.usage`.
+The usage functions this module used to define are re-exported here, so ``from sb3_primitives.analysis.callbacks
+import evaluate_usage`` (and the others in ``__all__``) keeps working; new code imports them from
+:mod:`sb3_primitives.analysis.usage`.
 """
 
 from __future__ import annotations
@@ -41,8 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
 from stable_baselines3.common.logger import HumanOutputFormat, Logger
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
-from sb3_primitives.usage import (
+from sb3_primitives.analysis.usage import (
     EVAL_FILE,
     USAGE_FILE,
     UsageEvaluation,
@@ -53,6 +53,7 @@ from sb3_primitives.usage import (
     record_usage,
     usage_statistics,
 )
+from sb3_primitives.common.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
 
 #: the algorithm's prefix of the training statistics (``on_policy``'s ``primitives/*``); per-task keys go below it
 TRAIN_PREFIX = "primitives"
@@ -73,7 +74,7 @@ class PrimitiveUsageCallback(BaseCallback):
     Does nothing for models without an ``InfoBottleneckEnsemblePolicy`` trained by ``sb3_primitives`` (a flat SB3
     model): safe to add to every run.
 
-    As ``callback_after_eval`` of SB3's ``EvalCallback``, it also runs :func:`~sb3_primitives.usage.evaluate_usage`
+    As ``callback_after_eval`` of SB3's ``EvalCallback``, it also runs :func:`~sb3_primitives.analysis.usage.evaluate_usage`
     on the ``EvalCallback``'s env (``n_eval_episodes`` episodes, its ``deterministic`` flag), records the statistics
     with ``phase="eval"`` under the logger prefix ``eval/`` and saves the per-step data to ``usage_eval.npz``.
 
@@ -197,7 +198,7 @@ class PrimitiveUsageCallback(BaseCallback):
         return True
 
 
-# PrimitiveUsageCallback, and the names of sb3_primitives.usage that were defined here (their old import path)
+# PrimitiveUsageCallback, and the names of sb3_primitives.analysis.usage that were defined here (their old import path)
 __all__ = [
     "EVAL_FILE",
     "EVAL_PREFIX",

@@ -16,17 +16,19 @@ function                                 shows                                  
 =======================================  ==============================================================  ==============
 
 This module only draws. Its inputs are read and summarised elsewhere: the usage records of
-:class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
-:func:`~sb3_primitives.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.usage`; the run folders of
-the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by :mod:`sb3_primitives.logs`. Those
-modules' ``learning_curves``, ``load_curve``, ``read_monitor``, ``read_progress``, ``spatial_usage``,
-``task_boundaries`` and ``usage_per_task`` can also be imported from here (their import path before 0.2).
+:class:`~sb3_primitives.analysis.callbacks.PrimitiveUsageCallback` (``primitive_usage.jsonl``) and the per-step record of
+:func:`~sb3_primitives.analysis.usage.evaluate_usage` (``usage_eval.npz``) by :mod:`sb3_primitives.analysis.usage`; the run
+folders of the learning curves (``ROOT/<method>/<seed>/``, the sources and their order) by
+:mod:`sb3_primitives.analysis.logs`. Those modules' ``learning_curves``, ``load_curve``, ``read_monitor``,
+``read_progress``, ``spatial_usage``, ``task_boundaries`` and ``usage_per_task`` can also be imported from here (their
+import path before 0.2).
 
 Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for, from any run
 folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo train``: ``<log folder>/<algo>/<env>_<N>/``; a plain
 rl-zoo3 or SB3 run folder gives the learning curve), and says for each figure it cannot draw why and how to get it.
 The learning curve shows the success rate when the runs report it and the episode return otherwise (``--metric``
-forces one); the curves are read by :mod:`sb3_primitives.logs` and smoothed with SB3's ``results_plotter.window_func``.
+forces one); the curves are read by :mod:`sb3_primitives.analysis.logs` and smoothed with SB3's
+``results_plotter.window_func``.
 """
 
 from __future__ import annotations
@@ -51,10 +53,16 @@ from matplotlib.colors import LinearSegmentedColormap, Normalize
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from sb3_primitives.checks import check_choice, check_int
-from sb3_primitives.files import save_atomic
-from sb3_primitives.logs import METRICS, has_curve, is_runs_root, learning_curves, load_curve, read_monitor, read_progress
-from sb3_primitives.usage import (
+from sb3_primitives.analysis.logs import (
+    METRICS,
+    has_curve,
+    is_runs_root,
+    learning_curves,
+    load_curve,
+    read_monitor,
+    read_progress,
+)
+from sb3_primitives.analysis.usage import (
     EVAL_FILE,
     PHASES,
     USAGE_FILE,
@@ -68,6 +76,8 @@ from sb3_primitives.usage import (
     usage_over_training,
     usage_per_task,
 )
+from sb3_primitives.common.checks import check_choice, check_int
+from sb3_primitives.common.files import save_atomic
 
 EMBEDDING_METHODS = ("pca", "tsne")
 EMBEDDING_KINDS = ("states", "goals", "actions")
@@ -304,7 +314,7 @@ def episodes_text(evaluation: UsageEvaluation) -> str:
 
 def grid_goals(evaluation: UsageEvaluation, shape: tuple[int, int]) -> np.ndarray | None:
     """
-    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation`
+    :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`
     :param shape: The grid's ``(rows, cols)``
     :return: The distinct goal cells ``(G, 2)`` as ``(row, col)`` when the goals are grid cells (Four-rooms'
         ``info["goal"]``), else None (no goals, or goals of another kind: MiniGrid's mission tokens)
@@ -332,7 +342,7 @@ def plot_spatial_usage(
     share of 1/K), as the colour bar says; walls dark grey, unvisited cells white, goal cells (Four-rooms) marked
     with a star (the "spatial decomposition"). The title says which episodes it counts.
 
-    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` with positions (MiniGrid, Four-rooms)
+    :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation` with positions (MiniGrid, Four-rooms)
     :param path: PNG to write
     :param figsize: Figure size (inches); default: 4 inches high, as wide as the grid needs plus the legend
     :param dpi: Dots per inch
@@ -501,7 +511,7 @@ def plot_embedding(
     The axes say the share of the variance each principal component holds (PCA); the title says which episodes the
     figure uses.
 
-    :param evaluation: A :class:`~sb3_primitives.usage.UsageEvaluation` or its ``.npz``
+    :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation` or its ``.npz``
     :param path: PNG to write
     :param kinds: Any of ``"states"``, ``"goals"``, ``"actions"``, one panel each
     :param method: ``"pca"`` or ``"tsne"`` (scikit-learn)
@@ -575,7 +585,7 @@ def plot_learning_curves(
     Learning curves of several methods: the mean over seeds, with a 95% band where a method has two seeds or more
     (figs. 2-5). The title says which episodes the curves count (evaluation episodes, or the training rollouts
     themselves when the runs have no evaluation: ``rollout/success_rate``, monitor files), a note under the axes
-    names the source (:func:`~sb3_primitives.logs.curve_source`).
+    names the source (:func:`~sb3_primitives.analysis.logs.curve_source`).
 
     :param root: Folder laid out as ``ROOT/<method>/<seed>/`` (see the module docstring)
     :param path: PNG to write
@@ -628,7 +638,7 @@ def plot_learning_curves(
 #: how to get each figure's data, for the messages of :func:`plot_log_dir`
 _HOW = {
     USAGE_FILE: f"train with `sb3-primitives train` (or `python -m sb3_primitives.zoo train`), or add "
-    f"sb3_primitives.callbacks.PrimitiveUsageCallback(log_dir=...) to learn(): it writes {USAGE_FILE}",
+    f"sb3_primitives.analysis.callbacks.PrimitiveUsageCallback(log_dir=...) to learn(): it writes {USAGE_FILE}",
     EVAL_FILE: f"`sb3-primitives train` writes {EVAL_FILE} after training (and at each evaluation); from Python: "
     "evaluate_usage(model, env).save(...), or PrimitiveUsageCallback as EvalCallback's callback_after_eval",
     "curve": "train with an EvalCallback (evaluations.npz), SB3's logger (progress.csv) or Monitor (*.monitor.csv); "
@@ -653,7 +663,7 @@ def plot_log_dir(
     H(alpha) over training (``primitive_usage.jsonl``, else the algorithm's keys in ``progress.csv``); usage during
     evaluation, the spatial map and the embedding (``phase="eval"`` records, ``usage_eval.npz``); learning curves (a
     run folder of ``sb3-primitives train``, rl-zoo3 or SB3, or a ``ROOT/<method>/<seed>/`` layout; see
-    :mod:`sb3_primitives.logs`). Each figure that cannot be drawn is said on stderr, with how to get its data.
+    :mod:`sb3_primitives.analysis.logs`). Each figure that cannot be drawn is said on stderr, with how to get its data.
 
     :param log_dir: The folder
     :param out_dir: Where the PNGs go (default: ``log_dir``)
@@ -776,7 +786,7 @@ def register_cli(subparsers: Any) -> None:
     parser.set_defaults(func=_plot_command)
 
 
-# the drawing functions, and the data functions of sb3_primitives.logs / sb3_primitives.usage that were defined here
+# the drawing functions, and the data functions of sb3_primitives.analysis.logs / .usage that were defined here
 __all__ = [
     "embed_2d",
     "information_over_training",

@@ -1,8 +1,8 @@
 """
 The ``sb3-primitives`` command: ``train`` (a front over rl-zoo3's training, :mod:`sb3_primitives.zoo`), ``eval`` (the
 paper's success rate, both acting modes, written beside the model), ``record`` / ``enjoy`` (a video with the acting
-primitive and alpha on every frame, :mod:`sb3_primitives.video`, found and named as rl-zoo3's ``record_video``),
-``plot`` (from :mod:`sb3_primitives.plots`) and ``reproduce`` (the paper's experiments,
+primitive and alpha on every frame, :mod:`sb3_primitives.analysis.video`, found and named as rl-zoo3's ``record_video``),
+``plot`` (from :mod:`sb3_primitives.analysis.plots`) and ``reproduce`` (the paper's experiments,
 :mod:`sb3_primitives.experiments`).
 
 ``train`` has one implementation, rl-zoo3's ``ExperimentManager`` (through
@@ -52,11 +52,11 @@ from typing import TYPE_CHECKING, Any, NoReturn, TypeVar
 import numpy as np
 import yaml
 
-from sb3_primitives import files, progress
-from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_optional
-from sb3_primitives.evaluation import evaluate_success
-from sb3_primitives.plots import register_cli as register_plot_cli
-from sb3_primitives.usage import EVAL_FILE
+from sb3_primitives.analysis.evaluation import evaluate_success
+from sb3_primitives.analysis.plots import register_cli as register_plot_cli
+from sb3_primitives.analysis.usage import EVAL_FILE
+from sb3_primitives.common import files, progress
+from sb3_primitives.common.checks import OptionError, check_bool, check_float, check_int, check_optional
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -125,7 +125,7 @@ def _yaml_hint(value: Any) -> str:
 
 def _checked(check: Callable[..., T], name: str, value: Any, *args: Any, where: str = "", **kwargs: Any) -> T:
     """
-    Run one of the :mod:`sb3_primitives.checks` functions; a refused value becomes a :class:`CLIError`.
+    Run one of the :mod:`sb3_primitives.common.checks` functions; a refused value becomes a :class:`CLIError`.
 
     :param check: ``check_int``, ``check_float``, ...
     :param name: The option's name
@@ -180,7 +180,7 @@ def get_algo_class(algo: str) -> type[BaseAlgorithm]:
 
 def default_config(algo: str) -> Path:
     """:return: the packaged yaml of ``algo`` (``sb3_primitives/hyperparams/<algo>.yml``)."""
-    return Path(__file__).resolve().parent / "hyperparams" / f"{algo}.yml"
+    return Path(__file__).resolve().parents[1] / "hyperparams" / f"{algo}.yml"
 
 
 def _read_yaml(path: Path, what: str) -> Any:
@@ -336,7 +336,7 @@ def prepare_hyperparams(
     to rl-zoo3 (which builds the model), so that a mistake is one line naming the file, the entry and the key.
     Returns the algorithm's keyword arguments and the env settings (for tests and for building a model by hand).
     Values whose argument is annotated ``bool``, ``int``, ``float``, ``str`` or ``dict`` (or one of them ``| None``)
-    are checked against it (with :mod:`sb3_primitives.checks`).
+    are checked against it (with :mod:`sb3_primitives.common.checks`).
 
     :param algo: Algorithm name
     :param hyperparams: The entry (with overrides applied)
@@ -1132,7 +1132,7 @@ def _record_env(args: argparse.Namespace, model_path: Path) -> tuple[Any, Path |
 def run_record(args: argparse.Namespace) -> int:
     """
     ``sb3-primitives record`` (alias ``enjoy``): a video of a run's model, the acting primitive and alpha on every
-    frame (:func:`sb3_primitives.video.record_rollout`), found and named as rl-zoo3's ``record_video`` does.
+    frame (:func:`sb3_primitives.analysis.video.record_rollout`), found and named as rl-zoo3's ``record_video`` does.
     """
     _import_gym_packages(args.gym_packages)
     check_env_id(args.env)
@@ -1145,7 +1145,7 @@ def run_record(args: argparse.Namespace) -> int:
     if extension == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
         raise CLIError("an mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg), or use --format gif")
     try:
-        video = importlib.import_module("sb3_primitives.video")
+        video = importlib.import_module("sb3_primitives.analysis.video")
     except ImportError as error:
         raise CLIError(f"record needs imageio and Pillow (pip install 'sb3-primitives[extra]'): {_short(error)}") from None
     env, stats = _record_env(args, model_path)
@@ -1305,7 +1305,8 @@ def build_parser() -> argparse.ArgumentParser:
         aliases=["enjoy"],
         help="a video (mp4 / gif) of a run's model, the acting primitive and alpha on every frame",
         description="Run a model in its env and write a video, one frame per step with the acting primitive and the "
-        "selection weights alpha under it (sb3_primitives.video.record_rollout). As rl-zoo3's record_video: the model "
+        "selection weights alpha under it (sb3_primitives.analysis.video.record_rollout). As rl-zoo3's record_video: the "
+        "model "
         "is the run's final one (or --load-best, --load-checkpoint N, --load-last-checkpoint), found with --model "
         "(a run folder or a .zip) or -f LOG_FOLDER --algo ALGO [--exp-id N] (0: the latest run); -n frames at most; "
         "the video goes to <run>/videos/<final-model|best-model|checkpoint-N>-<algo>-<env>.mp4 (-o: another folder). "
@@ -1342,7 +1343,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     record.set_defaults(func=run_record)
 
-    register_plot_cli(subparsers)  # `plot` (sb3_primitives.plots)
+    register_plot_cli(subparsers)  # `plot` (sb3_primitives.analysis.plots)
     from sb3_primitives.experiments.cli import register_reproduce_cli  # `reproduce` (sb3_primitives.experiments)
 
     register_reproduce_cli(subparsers)

@@ -23,9 +23,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import OptionError, check_bool, check_float, check_int, check_int_list, check_optional
-from sb3_primitives.evaluation import evaluate_success
-from sb3_primitives.files import write_json_atomic
+from sb3_primitives.analysis.evaluation import evaluate_success
+from sb3_primitives.common.checks import OptionError, check_bool, check_float, check_int, check_int_list, check_optional
+from sb3_primitives.common.files import write_json_atomic
 
 EvaluateFn = Callable[..., Any]  # (model, env, n_episodes=..., deterministic=...) -> SuccessResult
 
@@ -218,7 +218,7 @@ def run_continual(
     Train ``model`` on each stage in turn until its success rate reaches the stage's threshold or its budget runs out.
 
     Each stage builds ``model.n_envs`` training envs with ``make_vec_env`` (``model.set_env``, so every stage must have
-    the model's observation and action spaces; use :func:`sb3_primitives.transfer.transfer_to_env` between stages
+    the model's observation and action spaces; use :func:`sb3_primitives.tools.transfer.transfer_to_env` between stages
     otherwise) and one evaluation env. The model is evaluated every ``eval_freq`` frames and once more at the end of
     the stage if the last chunk was not evaluated. The frames of a stage count from its start.
 
@@ -229,11 +229,11 @@ def run_continual(
     :param deterministic: Evaluate deterministically (default: the policy acting as in training, the paper's metric)
     :param seed: Seed of the envs (stage i uses ``seed + 1000 * i``); None: unseeded
     :param json_path: If given, write the result there as JSON
-    :param evaluate: Evaluation function with the signature of :func:`sb3_primitives.evaluation.evaluate_success`
+    :param evaluate: Evaluation function with the signature of :func:`sb3_primitives.analysis.evaluation.evaluate_success`
         (default: that function)
     :param between_stages: Called before every stage but the first with (model, stage, its training env); returns
         the model to train on it, e.g. ``lambda m, s, env: transfer_to_env(add_primitives(m, copies=[0]), env)``
-        (``sb3_primitives.transfer``). Default: the same model continues
+        (``sb3_primitives.tools.transfer``). Default: the same model continues
     :param verbose: Print one line per stage
     :return: The result; the final model is ``result.model`` (not part of the JSON)
     """

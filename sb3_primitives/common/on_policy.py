@@ -23,8 +23,9 @@ from stable_baselines3.common.save_util import json_to_data, load_from_zip_file,
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
-from sb3_primitives.checks import (
+from sb3_primitives.analysis.usage import record_usage, usage_statistics
+from sb3_primitives.common.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.common.checks import (
     check_bool,
     check_choice,
     check_finite_actions,
@@ -33,8 +34,8 @@ from sb3_primitives.checks import (
     check_finite_step,
     check_float,
 )
-from sb3_primitives.files import atomic_save
-from sb3_primitives.losses import (
+from sb3_primitives.common.files import atomic_save
+from sb3_primitives.common.losses import (
     ADVANTAGE_NORMALIZATIONS,
     REWARD_SHARE_BASELINES,
     REWARD_SHARE_SCALES,
@@ -42,9 +43,8 @@ from sb3_primitives.losses import (
     primitive_losses,
     selection_temperature,
 )
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
-from sb3_primitives.usage import record_usage, usage_statistics
-from sb3_primitives.vec_env import step_env
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
+from sb3_primitives.common.vec_env import step_env
 
 # The SB3 code reproduced here (and in policies.predict_primitive) follows this version; tests/test_compat.py fails
 # when the installed SB3's copies differ from it (hashes of inspect.getsource).
@@ -58,7 +58,7 @@ SB3_SOURCE_HASHES = {
 _LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
 
 
-# the rollouts' check of the observations (sb3_primitives.checks), under its old name
+# the rollouts' check of the observations (sb3_primitives.common.checks), under its old name
 _check_finite_obs = check_finite_observation
 
 

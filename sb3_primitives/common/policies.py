@@ -5,7 +5,7 @@ Paper §3.1–3.2 (docs/DESIGN.md §1): primitive k encodes the observation into
 an action distribution ``pi_k(a | z_k)``; the selection weights are ``alpha = softmax(L / tau)`` (eq. 2). Each primitive
 also has a value head ``V_k`` for its share of the reward; SB3 sees ``V = sum_k V_k``.
 
-The networks are one module, :class:`~sb3_primitives.ensemble.PrimitiveEnsemble` (``policy.ensemble``); this class is
+The networks are one module, :class:`~sb3_primitives.common.ensemble.PrimitiveEnsemble` (``policy.ensemble``); this class is
 the SB3 adapter around it: option checks, ``_build``, SB3's ``ActorCriticPolicy`` API, and :meth:`act`, the one way
 the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 """
@@ -29,14 +29,14 @@ from stable_baselines3.common.torch_layers import (
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sb3_primitives.checks import OptionError, check_bool, check_choice, check_float, check_int, check_int_list
-from sb3_primitives.distributions import (
+from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_float, check_int, check_int_list
+from sb3_primitives.common.distributions import (
     DETERMINISTIC_ACTIONS,
     SELECTION_MODES,
     PrimitiveMixtureDistribution,
     n_action_params,
 )
-from sb3_primitives.ensemble import (
+from sb3_primitives.common.ensemble import (
     ENCODER_LOG_STD_CLAMPS,
     ENCODER_LOG_STD_MAX,
     ENCODER_LOG_STD_MIN,
@@ -700,10 +700,6 @@ class MultiInputInfoBottleneckEnsemblePolicy(InfoBottleneckEnsemblePolicy):
         kwargs["features_extractor_class"] = features_extractor_class
         super().__init__(*args, **kwargs)
 
-
-MlpPolicy = InfoBottleneckEnsemblePolicy
-CnnPolicy = InfoBottleneckEnsembleCnnPolicy
-MultiInputPolicy = MultiInputInfoBottleneckEnsemblePolicy
 
 # Read-only: each algorithm copies it into its own ``policy_aliases`` dict (as every SB3 algorithm has its own).
 POLICY_ALIASES: Mapping[str, type[InfoBottleneckEnsemblePolicy]] = {

@@ -27,7 +27,7 @@ import torch as th
 from gymnasium import spaces
 from torch.nn import functional as F
 
-from sb3_primitives.distributions import PrimitiveMixtureDistribution
+from sb3_primitives.common.distributions import PrimitiveMixtureDistribution
 
 
 def isolate(x: th.Tensor) -> th.Tensor:

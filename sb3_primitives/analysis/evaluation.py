@@ -20,9 +20,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives import progress
-from sb3_primitives.checks import check_bool, check_float, check_int
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.common import progress
+from sb3_primitives.common.checks import check_bool, check_float, check_int
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy
 
 #: two-sided 95% normal quantile
 Z_95 = 1.959963984540054

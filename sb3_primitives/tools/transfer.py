@@ -51,9 +51,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_primitives.checks import check_bool, check_indices, check_int
-from sb3_primitives.ensemble import PrimitiveAxis
-from sb3_primitives.policies import InfoBottleneckEnsemblePolicy
+from sb3_primitives.common.checks import check_bool, check_indices, check_int
+from sb3_primitives.common.ensemble import PrimitiveAxis
+from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy
 
 ModelOrPolicy = TypeVar("ModelOrPolicy", BaseAlgorithm, ActorCriticPolicy)
 Source = tuple[int, int] | None  # (index of the source model, primitive index in it), or None for a fresh primitive

@@ -8,7 +8,7 @@ Statistics (:func:`usage_statistics`), per primitive k over a set of steps:
 - ``alpha_entropy``: mean ``H(alpha)`` over the steps
 
 (the same formulas as the algorithm's own ``primitives/*`` keys). :func:`record_usage` writes them to SB3's logger;
-:class:`~sb3_primitives.callbacks.PrimitiveUsageCallback` does so for every rollout.
+:class:`~sb3_primitives.analysis.callbacks.PrimitiveUsageCallback` does so for every rollout.
 
 Records: a JSON-lines file ``primitive_usage.jsonl``, one record per rollout (``phase="train"``) or evaluation
 (``phase="eval"``)::
@@ -43,9 +43,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 
-from sb3_primitives.checks import check_choice, check_int, check_optional
+from sb3_primitives.common.checks import check_choice, check_int, check_optional
+from sb3_primitives.common.files import corrupt_file, save_atomic
 from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
-from sb3_primitives.files import corrupt_file, save_atomic
 
 USAGE_FILE = "primitive_usage.jsonl"
 EVAL_FILE = "usage_eval.npz"
