@@ -13,7 +13,7 @@ the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success eval
 import math
 import warnings
 from collections.abc import Mapping
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -52,6 +52,8 @@ from sb3_primitives.common.ensemble import (
     SequenceInputs,
     gaussian_kl,
 )
+from sb3_primitives.common.legacy import _convert_v0_1_0, is_v0_1_0_state_dict
+from sb3_primitives.common.type_aliases import PrimitiveAction, RolloutExtras
 
 __all__ = [
     "ENCODER_LOG_STD_MAX",
@@ -65,72 +67,10 @@ __all__ = [
     "PrimitiveOutputs",
     "RolloutExtras",
     "gaussian_kl",
+    "is_v0_1_0_state_dict",
 ]
 
-
-class PrimitiveAction(NamedTuple):
-    """What the ensemble did on a batch: the one way it acts (``InfoBottleneckEnsemblePolicy.act``)."""
-
-    actions: th.Tensor  # (B, *action_shape), not clipped
-    chosen: th.Tensor  # (B,) the primitive that acted
-    log_prob: th.Tensor  # (B,) log-prob of the action as the update sees it (joint with the choice in sample mode)
-    alpha: th.Tensor  # (B, K) selection weights
-    info_costs: th.Tensor  # (B, K) L_k
-    action_params: th.Tensor  # (B, K, P) decoder outputs (logits, or Gaussian means)
-    noise: th.Tensor | None  # (B, K, d) encoder noise eps; None when deterministic (z = mu)
-    values: th.Tensor | None  # (B, K) V_k, when asked for
-    states: RecurrentState | None = None  # recurrent policies: the cells' states after this step
-
-
-class RolloutExtras(NamedTuple):
-    """What the primitives algorithms store per step beyond SB3's (actions, values, log_probs)."""
-
-    noise: th.Tensor  # (B, K, d) encoder noise eps
-    alpha: th.Tensor  # (B, K)
-    chosen: th.Tensor  # (B,) the primitive that acted
-    values: th.Tensor  # (B, K) V_k
-    info_costs: th.Tensor  # (B, K) L_k
-    states: RecurrentState | None = None  # recurrent policies: the cells' states after this step
-
-
-# 0.1.0 kept every network on the policy itself; these are its state-dict prefixes (see _convert_v0_1_0).
-_V0_1_0_MODULES = ("pi_net.", "vf_net.", "encoder_mean.", "encoder_log_std.", "decoder_net.", "action_net.", "value_net.")
-_V0_1_0_FUSED = ("encoder_mean.", "encoder_log_std.")
 _SB3_EXTRACTORS = ("features_extractor", "pi_features_extractor", "vf_features_extractor")
-
-
-def is_v0_1_0_state_dict(state: Any) -> bool:
-    """:return: whether ``state`` is a policy state dict saved by sb3-primitives 0.1.0 (networks on the policy)."""
-    return not any(key.startswith("ensemble.") for key in state) and any(key.startswith(_V0_1_0_MODULES) for key in state)
-
-
-def _convert_v0_1_0(state: dict[str, th.Tensor], fused_trunks: bool) -> dict[str, th.Tensor]:
-    """
-    A state dict saved by sb3-primitives 0.1.0 (networks on the policy) in this version's layout (``ensemble.*``).
-
-    :param state: The old state dict
-    :param fused_trunks: Whether the new policy stacks its policy and value trunks in one module
-    :return: The converted state dict
-    """
-    new: dict[str, th.Tensor] = {}
-    for key, value in state.items():
-        if key.startswith(("pi_features_extractor.", "vf_features_extractor.")):
-            continue  # the same module as features_extractor
-        if key.startswith("features_extractor."):
-            new["ensemble.extractor." + key[len("features_extractor.") :]] = value
-        elif key.startswith(_V0_1_0_FUSED) or (fused_trunks and key.startswith(("pi_net.", "vf_net."))):
-            continue  # fused below
-        else:
-            new["ensemble." + key] = value
-    for name in ("weight", "bias"):
-        new[f"ensemble.encoder.{name}"] = th.cat([state[f"encoder_mean.{name}"], state[f"encoder_log_std.{name}"]], dim=-1)
-    if fused_trunks:
-        for key in [k for k in state if k.startswith("pi_net.")]:
-            rest = key[len("pi_net.") :]
-            new["ensemble.trunk." + rest] = th.cat([state[key], state["vf_net." + rest]], dim=0)
-    return new
-
-
 DEFAULT_LATENT_DIM = 16  # latent_dim=None with a linear mean layer
 
 

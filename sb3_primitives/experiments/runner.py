@@ -26,28 +26,19 @@ phase sees the same env seeds), acting as in training by default (the paper's me
 
 from __future__ import annotations
 
-import csv
 import importlib
-import io
-import json
 import os
-import platform
 import shutil
-import socket
-import subprocess
 import time
 import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
 from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
-import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import ProgressBarCallback
@@ -57,78 +48,29 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_primitives.analysis.evaluation import evaluate_success
 from sb3_primitives.common import progress as bars
 from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_int, check_optional
-from sb3_primitives.common.files import corrupt_file, read_json, save_atomic, write_json_atomic, write_text_atomic
+from sb3_primitives.common.files import save_atomic, write_text_atomic
 from sb3_primitives.experiments.definitions import (
     METHODS,
     PPO_MLSH,
     PPO_OPTION_CRITIC,
     Experiment,
     Method,
-    Protocol,
-    check_methods,
-    get_experiment,
     minigrid_policy_kwargs,
 )
+from sb3_primitives.experiments.run_files import (
+    CHECKPOINTS,
+    CURVE_FIELDS,
+    _load_model,
+    _read_json,
+    _remove_temporaries,
+    _save_model,
+    _write_curve,
+    _write_json,
+    versions,
+)
+from sb3_primitives.experiments.specs import RunSpec, derived_seed, make_specs
 
 _TRAIN, _EVAL, _MODEL = 0, 1, 2
-CHECKPOINTS = "checkpoints"
-
-
-def derived_seed(*parts: int) -> int:
-    """:return: A seed in ``[0, 2**31)`` from integers (``numpy.random.SeedSequence``: distinct tuples, distinct seeds)"""
-    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] % (2**31))
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """
-    One run.
-
-    :param experiment: The experiment's definition
-    :param method: A name of :data:`~sb3_primitives.experiments.definitions.METHODS`
-    :param seed: The seed
-    :param protocol: Budget and evaluation protocol
-    """
-
-    experiment: Experiment
-    method: str
-    seed: int
-    protocol: Protocol
-
-    def __post_init__(self) -> None:
-        check_methods(self.experiment, [self.method])
-        check_int("seed", self.seed, minimum=0)
-
-    def folder(self, out: str | os.PathLike) -> Path:
-        return Path(out) / self.experiment.name / self.method / f"seed_{self.seed}"
-
-    def config(self) -> dict[str, Any]:
-        """:return: What the run's results depend on (``config.json``)"""
-        return json.loads(
-            json.dumps(
-                dict(
-                    experiment=self.experiment.to_dict(),
-                    method=asdict(METHODS[self.method]),
-                    seed=self.seed,
-                    protocol=asdict(self.protocol),
-                ),
-                default=str,
-            )
-        )
-
-
-def make_specs(
-    experiment: str | Experiment, methods: Sequence[str] | None, seeds: Sequence[int], protocol: Protocol
-) -> list[RunSpec]:
-    """:return: One :class:`RunSpec` per (method, seed); methods default to the experiment's ``default_methods``"""
-    exp = get_experiment(experiment) if isinstance(experiment, str) else experiment
-    methods = check_methods(exp, list(exp.default_methods) if methods is None else list(methods))
-    if isinstance(seeds, (str, int)) or not len(seeds):
-        raise OptionError(f"seeds must be a non-empty list of integers >= 0, got {seeds!r}")
-    seeds = [check_int("seeds", s, minimum=0) for s in seeds]
-    if len(set(seeds)) != len(seeds):
-        raise OptionError(f"seeds must not repeat, got {list(seeds)}")
-    return [RunSpec(exp, method, seed, protocol) for method in methods for seed in seeds]
 
 
 # ---------------------------------------------------------------------------------------------------------------- models
@@ -217,81 +159,6 @@ def _evaluate(
         env.close()
     keys = ("success_rate", "ci_low", "ci_high", "n_episodes", "mean_reward", "mean_length", "usage")
     return {key: value for key, value in result.to_dict().items() if key in keys}
-
-
-# ----------------------------------------------------------------------------------------------------------------- files
-
-
-def _write_json(path: Path, payload: Any) -> None:
-    write_json_atomic(path, payload, indent=2, sort_keys=True)
-
-
-def _read_json(path: Path) -> Any:
-    return read_json(path, hint=f"delete it (or the run folder {path.parent}) to start the run again")
-
-
-CURVE_FIELDS = ("phase", "env_id", "frames", "total_frames", "success_rate", "ci_low", "ci_high", "mean_reward", "usage")
-
-
-def _write_curve(path: Path, rows: list[dict[str, Any]]) -> None:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=CURVE_FIELDS, lineterminator="\n")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: json.dumps(row[k]) if k == "usage" else row[k] for k in CURVE_FIELDS})
-    write_text_atomic(path, buffer.getvalue())
-
-
-def _save_model(model: BaseAlgorithm, path: Path) -> None:
-    save_atomic(path, model.save)
-
-
-def _load_model(cls: type[BaseAlgorithm], path: Path, **kwargs: Any) -> BaseAlgorithm:
-    """``cls.load(path, **kwargs)``; a checkpoint that cannot be read is one :class:`CorruptFileError` naming it."""
-    try:
-        return cls.load(path, device="cpu", **kwargs)
-    except Exception as error:
-        if not path.is_file():
-            raise
-        raise corrupt_file(path, error, f"delete the run folder {path.parent.parent} to start the run again") from error
-
-
-def _remove_temporaries(folder: Path) -> None:
-    """Remove the temporary files a killed writer left (``.<name>.<random>.tmp<suffix>``, common/files.py)."""
-    for path in [*folder.glob(".*.tmp*"), *(folder / CHECKPOINTS).glob(".*.tmp*")]:
-        path.unlink(missing_ok=True)
-
-
-def _git(*args: str) -> str | None:
-    try:
-        root = Path(__file__).resolve().parents[2]
-        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10, check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def versions() -> dict[str, Any]:
-    """:return: Versions of Python and the libraries, the git commit (and whether the tree had changes), the host"""
-    import gymnasium
-    import sb3_contrib
-
-    import sb3_primitives
-
-    status = _git("status", "--porcelain", "--untracked-files=no")
-    return dict(
-        python=platform.python_version(),
-        platform=platform.platform(),
-        host=socket.gethostname(),
-        sb3_primitives=sb3_primitives.__version__,
-        stable_baselines3=sb3.__version__,
-        sb3_contrib=sb3_contrib.__version__,
-        torch=th.__version__,
-        gymnasium=gymnasium.__version__,
-        numpy=np.__version__,
-        git_commit=_git("rev-parse", "HEAD"),
-        git_dirty=None if status is None else bool(status),
-    )
 
 
 # ------------------------------------------------------------------------------------------------------------------- run
