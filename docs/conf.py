@@ -71,7 +71,11 @@ nitpick_ignore_regex = [
     (r"py:class", r"dict\[str"),
 ]
 # type aliases (documented as data, named in signatures as classes)
-nitpick_ignore = [("py:class", "sb3_primitives.tools.transfer.ModelOrPolicy"), ("py:class", "RecurrentState")]
+nitpick_ignore = [
+    ("py:class", "sb3_primitives.tools.transfer.ModelOrPolicy"),
+    ("py:class", "sb3_primitives.tools.freezing.ModelOrPolicy"),
+    ("py:class", "RecurrentState"),
+]
 
 
 def _canonical(obj: object) -> str | None:
