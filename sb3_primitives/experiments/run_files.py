@@ -1,6 +1,6 @@
 """The files of a run folder: JSON files, the learning curve, the checkpoints and the versions (``runner.py``).
 
-Every write is atomic (:mod:`sb3_primitives.common.files`); a file that cannot be read is one ``CorruptFileError``
+Every write is atomic (``sb3_primitives.common.files``); a file that cannot be read is one ``CorruptFileError``
 naming it and what to delete.
 """
 
