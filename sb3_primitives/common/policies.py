@@ -10,7 +10,6 @@ the SB3 adapter around it: option checks, ``_build``, SB3's ``ActorCriticPolicy`
 the ensemble acts (rollouts, ``predict``, usage evaluation, videos, success evaluation).
 """
 
-import math
 import warnings
 from collections.abc import Mapping
 from typing import Any
@@ -18,7 +17,6 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.preprocessing import preprocess_obs
 from stable_baselines3.common.torch_layers import (
     BaseFeaturesExtractor,
@@ -53,6 +51,7 @@ from sb3_primitives.common.ensemble import (
     gaussian_kl,
 )
 from sb3_primitives.common.legacy import _convert_v0_1_0, is_v0_1_0_state_dict
+from sb3_primitives.common.stock_api import StockEntryPoints
 from sb3_primitives.common.type_aliases import PrimitiveAction, RolloutExtras
 
 __all__ = [
@@ -74,7 +73,7 @@ _SB3_EXTRACTORS = ("features_extractor", "pi_features_extractor", "vf_features_e
 DEFAULT_LATENT_DIM = 16  # latent_dim=None with a linear mean layer
 
 
-class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
+class InfoBottleneckEnsemblePolicy(StockEntryPoints):
     """
     Actor-critic policy made of K competing, information-constrained primitives (Goyal et al., ICLR 2020).
 
@@ -428,16 +427,6 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
             return next(iter(obs.values())).shape[0]
         return obs.shape[0]
 
-    @staticmethod
-    def _check_finite(outputs: PrimitiveOutputs) -> None:
-        """Fail fast: a NaN / inf observation or parameter must not be acted on (or trained on) silently."""
-        if not math.isfinite((outputs.action_params.sum() + outputs.info_costs.sum()).item()):
-            raise ValueError(
-                "InfoBottleneckEnsemblePolicy: non-finite decoder outputs or information costs (NaN / inf). The "
-                "observation holds NaN / inf, or the parameters became non-finite (check rewards, learning rate; "
-                "wrap the env in stable_baselines3.common.vec_env.VecCheckNan to find the step)"
-            )
-
     def act(
         self,
         obs: PyTorchObs,
@@ -524,46 +513,6 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         outputs = self.primitive_forward(obs, None, with_values=False)
         return outputs.info_costs, outputs.log_alpha.exp()
 
-    # --- SB3's ActorCriticPolicy API -----------------------------------------------------------------------------
-    def _warn_stock(self) -> None:
-        if not self._stock_warning_issued:
-            self._stock_warning_issued = True
-            warnings.warn(
-                "InfoBottleneckEnsemblePolicy is trained by an algorithm that does not store the encoder noise: it acts "
-                "as a plain gated mixture with z = mu (so PPO's ratio stays exact), without the information terms "
-                "(beta_ind, beta_reg) or the reward split. Use sb3_primitives.PPO / sb3_primitives.A2C for those.",
-                UserWarning,
-                stacklevel=3,
-            )
-
-    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        """SB3's forward (stock algorithms): noise-free encoder, marginal log-prob. :return: actions, values, log-probs"""
-        self._warn_stock()
-        outputs = self.primitive_forward(obs, None)
-        self._check_finite(outputs)
-        distribution = self.distribution_from_outputs(outputs)  # the marginal (mixture / sample) or recomputed argmax
-        actions = distribution.get_actions(deterministic=deterministic)
-        log_prob = distribution.log_prob(actions)
-        actions = actions.reshape((-1, *self.action_space.shape))  # type: ignore[misc]
-        assert outputs.values is not None
-        return actions, outputs.values.sum(-1, keepdim=True), log_prob
-
-    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
-        """SB3's evaluate_actions (stock algorithms): noise-free encoder, marginal log-prob."""
-        self._warn_stock()
-        outputs = self.primitive_forward(obs, None)
-        distribution = self.distribution_from_outputs(outputs)
-        assert outputs.values is not None
-        return outputs.values.sum(-1, keepdim=True), distribution.log_prob(actions), distribution.entropy()
-
-    def get_distribution(self, obs: PyTorchObs) -> PrimitiveMixtureDistribution:
-        """:return: the action distribution with the noise-free encoder ``z = mu``."""
-        return self.distribution_from_outputs(self.primitive_forward(obs, None, with_values=False))
-
-    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Deterministic: ``z = mu`` and ``deterministic_action``'s rule (:meth:`act`). Else: noise, selection, sample."""
-        return self.act(observation, deterministic=deterministic).actions
-
     def predict_primitive(
         self,
         observation: np.ndarray | dict[str, np.ndarray],
@@ -597,10 +546,6 @@ class InfoBottleneckEnsemblePolicy(ActorCriticPolicy):
         if not vectorized_env:
             actions = actions.squeeze(axis=0)
         return actions, chosen, alpha, state
-
-    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
-        """:return: ``V = sum_k V_k``, ``(B, 1)``."""
-        return self.predict_primitive_values(obs).sum(-1, keepdim=True)
 
 
 def _sb3_extractor_property(name: str) -> property:
