@@ -219,21 +219,34 @@ def reward_share_covariance(alpha: th.Tensor, env_rewards: th.Tensor) -> th.Tens
 
 
 def ppo_surrogate(
-    log_prob_k: th.Tensor, old_log_prob: th.Tensor, advantages_k: th.Tensor, clip_range: float
+    log_prob_k: th.Tensor,
+    old_log_prob: th.Tensor,
+    advantages_k: th.Tensor,
+    clip_range: float,
+    weights: th.Tensor | None = None,
+    total: th.Tensor | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
-    PPO's clipped surrogate, one per primitive with its own advantage, summed over primitives.
+    PPO's clipped surrogate, one per primitive with its own advantage, summed over primitives: the one clipped
+    surrogate of the package (the primitives, Option-Critic's two levels, MLSH's two levels).
 
-    :param log_prob_k: ``(B, K)`` isolated log-probs (or ``(B, 1)``: the joint one)
+    :param log_prob_k: ``(B, K)`` isolated log-probs (or ``(B, 1)``: the joint one, or a flat policy's)
     :param old_log_prob: ``(B,)``
     :param advantages_k: ``(B, K)`` (or ``(B, 1)``)
     :param clip_range: PPO's epsilon
+    :param weights: ``(B,)``: the loss is the weighted sum over the batch instead of its mean (MLSH: a mean per
+        sub-policy; Option-Critic: a mask)
+    :param total: With ``weights``: the weighted sum is divided by it (Option-Critic: the number of masked samples)
     :return: the loss and the ratio ``(B, K)``
     """
     ratio = th.exp(log_prob_k - old_log_prob.unsqueeze(-1))
     policy_loss_1 = advantages_k * ratio
     policy_loss_2 = advantages_k * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
-    return -th.min(policy_loss_1, policy_loss_2).sum(-1).mean(), ratio
+    objective = th.min(policy_loss_1, policy_loss_2).sum(-1)
+    if weights is None:
+        return -objective.mean(), ratio
+    loss = -(objective * weights).sum()
+    return (loss if total is None else loss / total), ratio
 
 
 def a2c_surrogate(log_prob_k: th.Tensor, advantages_k: th.Tensor) -> th.Tensor:

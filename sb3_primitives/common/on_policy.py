@@ -1,7 +1,8 @@
 """What PrimitivesPPO and PrimitivesA2C share: rollouts with the per-primitive fields and the competitive update.
 
-``collect_rollouts`` and ``train`` reproduce stable-baselines3 2.9.2's ``OnPolicyAlgorithm.collect_rollouts`` and
-``PPO.train`` in their line order (SB3 has no hook for either); the lines that differ are marked ``# primitives:``.
+The rollouts are the package's one loop (:class:`~sb3_primitives.common.on_policy_algorithm.HookedOnPolicyAlgorithm`,
+SB3 2.9.2's ``collect_rollouts``) with the primitives' hooks; ``train`` reproduces stable-baselines3 2.9.2's
+``PPO.train`` in its line order (SB3 has no hook in it); the lines that differ are marked ``# primitives:``.
 The two algorithms differ only in ``_policy_loss`` (the surrogate) and in how many epochs / minibatches they run.
 """
 
@@ -10,6 +11,7 @@ import math
 import pathlib
 import warnings
 import zipfile
+from contextlib import AbstractContextManager
 from functools import partial
 from typing import Any
 
@@ -17,21 +19,18 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.save_util import json_to_data, load_from_zip_file, open_path
 from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_primitives.analysis.usage import record_usage, usage_statistics
-from sb3_primitives.common.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer
+from sb3_primitives.common.buffers import PrimitivesDictRolloutBuffer, PrimitivesRolloutBuffer, _PrimitiveFieldsMixin
 from sb3_primitives.common.checks import (
     check_bool,
     check_choice,
-    check_finite_actions,
     check_finite_losses,
     check_finite_observation,
-    check_finite_step,
     check_float,
 )
 from sb3_primitives.common.files import atomic_save
@@ -43,18 +42,18 @@ from sb3_primitives.common.losses import (
     primitive_losses,
     selection_temperature,
 )
+from sb3_primitives.common.on_policy_algorithm import SB3_SOURCE_HASHES, SB3_VERSION, HookedOnPolicyAlgorithm, RolloutStep
 from sb3_primitives.common.policies import InfoBottleneckEnsemblePolicy, is_v0_1_0_state_dict
-from sb3_primitives.common.vec_env import step_env
 
-# The SB3 code reproduced here (and in policies.predict_primitive) follows this version; tests/test_compat.py fails
-# when the installed SB3's copies differ from it (hashes of inspect.getsource).
-SB3_VERSION = "2.9.2"
-SB3_SOURCE_HASHES = {
-    "OnPolicyAlgorithm.collect_rollouts": "07f9eed35d9d7392",
-    "PPO.train": "7c8d09940123242f",
-    "A2C.train": "298ebd063ccbd989",
-    "BasePolicy.predict": "47903eef7db6a63f",
-}
+__all__ = [
+    "PRE_0_3_POLICY_KWARGS",
+    "PRE_0_4_POLICY_KWARGS",
+    "SB3_SOURCE_HASHES",  # defined in on_policy_algorithm, still importable from here
+    "SB3_VERSION",
+    "HookedOnPolicyAlgorithm",
+    "PrimitivesOnPolicyMixin",
+    "RolloutStep",
+]
 _LOGGED_TERMS = ("policy_loss", "value_loss", "entropy_loss", "info_ind", "l_reg", "reward_share_cov")
 
 
@@ -87,7 +86,7 @@ def _saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any]:
         path.seek(start)
 
 
-class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
+class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
     """
     The competitive information-bottleneck update (docs/DESIGN.md §2), mixed into SB3's PPO / A2C (put it first in the
     bases: ``class PrimitivesPPO(PrimitivesOnPolicyMixin, PPO)``).
@@ -265,102 +264,65 @@ class PrimitivesOnPolicyMixin(OnPolicyAlgorithm):
             params["policy.optimizer"] = self.policy.optimizer.state_dict()
         super().set_parameters(params, exact_match=exact_match, device=device)
 
-    def collect_rollouts(
+    # --- the rollout's hooks (HookedOnPolicyAlgorithm.collect_rollouts) ----------------------------------------------
+    _who = "the primitives"
+
+    def _start_rollout(self, env: VecEnv, rollout_buffer: RolloutBuffer) -> Any:
+        assert isinstance(rollout_buffer, self._buffer_classes), f"{rollout_buffer} doesn't support {type(self).__name__}"
+        return None
+
+    def _rollout_no_grad(self) -> AbstractContextManager[Any]:
+        return th.inference_mode()  # primitives: (SB3: no_grad) no version counters or view tracking per step
+
+    def _rollout_step(self, obs_tensor: Any, carry: Any) -> RolloutStep:
+        # primitives: + extras (the encoder noise, alpha, the acting primitive, V_k, L_k)
+        return RolloutStep(*self.policy.rollout_step(obs_tensor))
+
+    def _step_rewards(self, rewards: np.ndarray, step: RolloutStep) -> tuple[np.ndarray, np.ndarray]:
+        """:return: the env's rewards and their split ``r_k = alpha_k r`` (paper §3.2)."""
+        env_rewards = np.asarray(rewards, dtype=np.float32).copy()
+        rewards_k = step.extras.alpha.cpu().numpy() * env_rewards[:, None]
+        return env_rewards, rewards_k
+
+    def _terminal_values(self, terminal_obs: Any, idx: int, step: RolloutStep) -> np.ndarray:
+        return self.policy.predict_primitive_values(terminal_obs)[0].cpu().numpy()
+
+    def _bootstrap_timeout(self, rewards: np.ndarray, idx: int, terminal_values: Any, step_rewards: Any) -> None:
+        # primitives: each primitive bootstraps its own share with gamma V_k(s_T)
+        rewards_k = step_rewards[1]
+        rewards_k[idx] += self.gamma * terminal_values
+        rewards[idx] += self.gamma * terminal_values.sum()
+
+    def _add_step(  # type: ignore[override]
         self,
-        env: VecEnv,
-        callback: BaseCallback,
-        rollout_buffer: RolloutBuffer,
-        n_rollout_steps: int,
-    ) -> bool:
-        """
-        SB3 2.9.2's ``collect_rollouts``, storing the encoder noise, alpha, the acting primitive, ``V_k`` and the split
-        rewards ``r_k = alpha_k r``; each primitive bootstraps its own share at a timeout.
-        """
-        assert isinstance(rollout_buffer, (PrimitivesRolloutBuffer, PrimitivesDictRolloutBuffer))
-        assert self._last_obs is not None, "No previous observation was provided"
-        # Switch to eval mode (this affects batch norm / dropout)
-        self.policy.set_training_mode(False)
+        rollout_buffer: _PrimitiveFieldsMixin,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        step: RolloutStep,
+        step_rewards: Any,
+    ) -> None:
+        env_rewards, rewards_k = step_rewards
+        extras = step.extras
+        rollout_buffer.add_primitive_fields(
+            extras.noise, extras.alpha, extras.chosen, extras.values, rewards_k, env_rewards, extras.info_costs
+        )
+        rollout_buffer.add(
+            self._last_obs,  # type: ignore[arg-type]
+            actions,
+            rewards,
+            self._last_episode_starts,  # type: ignore[arg-type]
+            step.values,
+            step.log_probs,
+            **self._add_kwargs(),
+        )
 
-        n_steps = 0
-        rollout_buffer.reset()
+    def _add_kwargs(self) -> dict[str, Any]:
+        """:return: what this algorithm's buffer ``add`` needs beyond SB3's arguments."""
+        return {}
 
-        callback.on_rollout_start()
-
-        while n_steps < n_rollout_steps:
-            with th.inference_mode():  # primitives: (SB3: no_grad) no version counters or view tracking per step
-                # Convert to pytorch tensor or to TensorDict
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                action_tensor, values, log_probs, extras = self.policy.rollout_step(obs_tensor)  # primitives: + extras
-            actions = action_tensor.cpu().numpy()  # primitives: rollout_step is typed (SB3: self.policy(...) -> Any)
-
-            # Rescale and perform action
-            clipped_actions = actions
-
-            if isinstance(self.action_space, spaces.Box):
-                # Clip the actions to avoid out of bound error as we are sampling from an unbounded Gaussian
-                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
-
-            check_finite_actions(clipped_actions, n_steps)  # primitives: fail fast on non-finite actions
-            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
-            # primitives: fail fast on non-finite observations / rewards (one NaN would poison every parameter)
-            check_finite_step(new_obs, rewards, n_steps)
-
-            self.num_timesteps += env.num_envs
-
-            # Give access to local variables
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
-
-            if isinstance(self.action_space, spaces.Discrete):
-                # Reshape in case of discrete action
-                actions = actions.reshape(-1, 1)
-
-            # primitives: split the reward, r_k = alpha_k r (paper §3.2)
-            env_rewards = np.asarray(rewards, dtype=np.float32).copy()
-            rewards_k = extras.alpha.cpu().numpy() * env_rewards[:, None]
-            # Handle timeout by bootstrapping with value function (see SB3 GitHub issue #633):
-            # primitives: each primitive bootstraps its own share with gamma V_k(s_T)
-            for idx, done in enumerate(dones):
-                if (
-                    done
-                    and infos[idx].get("terminal_observation") is not None
-                    and infos[idx].get("TimeLimit.truncated", False)
-                ):
-                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.inference_mode():
-                        terminal_values = self.policy.predict_primitive_values(terminal_obs)[0].cpu().numpy()
-                    rewards_k[idx] += self.gamma * terminal_values
-                    rewards[idx] += self.gamma * terminal_values.sum()
-
-            rollout_buffer.add_primitive_fields(
-                extras.noise, extras.alpha, extras.chosen, extras.values, rewards_k, env_rewards, extras.info_costs
-            )
-            rollout_buffer.add(
-                self._last_obs,  # type: ignore[arg-type]
-                actions,
-                rewards,
-                self._last_episode_starts,  # type: ignore[arg-type]
-                values,
-                log_probs,
-            )
-            self._last_obs = new_obs
-            self._last_episode_starts = dones
-
-        with th.inference_mode():
-            # Compute value for the last timestep
-            values = self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))
-
-        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
-
-        callback.update_locals(locals())
-
-        callback.on_rollout_end()
-
-        return True
+    def _last_values(self, new_obs: Any, dones: np.ndarray, carry: Any) -> th.Tensor:
+        # primitives: V_k of every primitive
+        return self.policy.predict_primitive_values(obs_as_tensor(new_obs, self.device))
 
     # --- the update ------------------------------------------------------------------------------------------------
     def _policy_loss(

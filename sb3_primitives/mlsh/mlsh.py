@@ -47,16 +47,14 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
-    check_finite_actions,
     check_finite_losses,
-    check_finite_parameters,
-    check_finite_step,
     check_float,
     check_int,
     check_optional,
 )
 from sb3_primitives.common.files import atomic_save
-from sb3_primitives.common.vec_env import step_env
+from sb3_primitives.common.losses import ppo_surrogate
+from sb3_primitives.common.on_policy_algorithm import HookedOnPolicyAlgorithm, RolloutStep
 from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
 from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
@@ -83,7 +81,7 @@ def _clip_per_subpolicy(params: list[th.nn.Parameter], n: int, max_norm: float) 
     return norms
 
 
-class MLSHPPO(OnPolicyAlgorithm):
+class MLSHPPO(HookedOnPolicyAlgorithm):
     """
     Meta-Learning Shared Hierarchies (Frans et al. 2018) with PPO for the master and the sub-policies.
 
@@ -313,123 +311,82 @@ class MLSHPPO(OnPolicyAlgorithm):
             print(f"MLSH task {self.task_index}: {self.current_task!r}")
         return self.current_task
 
-    # --- rollouts (SB3 2.9.2 OnPolicyAlgorithm.collect_rollouts, line order kept, with the master's fields) ----------
-    def collect_rollouts(
-        self,
-        env: VecEnv,
-        callback: BaseCallback,
-        rollout_buffer: RolloutBuffer,
-        n_rollout_steps: int,
-    ) -> bool:
-        """
-        Collect a rollout; start a new task first when the current one has had its ``warmup_time + train_time``
-        updates. Every env starts the rollout with a master decision.
+    # --- the rollout's hooks (HookedOnPolicyAlgorithm.collect_rollouts), with the master's fields ------------------
+    _who = "MLSHPPO"
 
-        :param env: The training environment
-        :param callback: Callback called at each step
-        :param rollout_buffer: An :class:`~sb3_primitives.mlsh.buffers.MLSHRolloutBuffer`
-        :param n_rollout_steps: Steps per env
-        :return: False if the callback stopped the rollout
+    def _start_rollout(self, env: VecEnv, rollout_buffer: RolloutBuffer) -> tuple[th.Tensor, th.Tensor]:
+        """
+        Start a new task first when the current one has had its ``warmup_time + train_time`` updates. Every env
+        starts the rollout with a master decision.
+
+        :return: the acting sub-policies and the steps they still act (0: a decision in every env now)
         """
         assert isinstance(rollout_buffer, MLSHRolloutBuffer), "MLSHPPO needs an MLSHRolloutBuffer"
         if self._task_iteration is None or self._task_iteration >= self.warmup_time + self.train_time:
             self.start_task(env)
-        assert self._last_obs is not None, "No previous observation was provided"
-        self.policy.set_training_mode(False)
         self.policy.macro_duration = self.macro_duration
-
-        n_steps = 0
-        rollout_buffer.reset()
-        callback.on_rollout_start()
         chosen = th.as_tensor(
             self._last_chosen if self._last_chosen is not None else np.zeros(env.num_envs, dtype=np.int64), device=self.device
         )
-        remaining = th.zeros(env.num_envs, dtype=th.long, device=self.device)  # a decision in every env now
+        return chosen, th.zeros(env.num_envs, dtype=th.long, device=self.device)
 
-        while n_steps < n_rollout_steps:
-            with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                starts = th.as_tensor(self._last_episode_starts, device=self.device)
-                try:
-                    out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
-                except (ValueError, RuntimeError):  # torch.distributions refuse NaN: say why when the parameters are
-                    check_finite_parameters(self.policy, "MLSHPPO")
-                    raise
-            actions = out.actions.cpu().numpy()
-            chosen, remaining = out.chosen, out.remaining
+    def _rollout_step(self, obs_tensor: Any, carry: tuple[th.Tensor, th.Tensor]) -> RolloutStep:
+        chosen, remaining = carry
+        starts = th.as_tensor(self._last_episode_starts, device=self.device)
+        out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
+        actions = out.actions
+        if isinstance(self.action_space, spaces.Box):
+            # the Gaussian is over the flattened action: the env gets its shape (a 2-D Box), the buffer flattens it
+            actions = actions.reshape((-1, *self.action_space.shape))
+        return RolloutStep(actions, out.values, out.log_prob, extras=out, carry=(out.chosen, out.remaining))
 
-            clipped_actions = actions
-            if isinstance(self.action_space, spaces.Box):
-                # the Gaussian is over the flattened action: the env gets its shape (a 2-D Box), the buffer flattens it
-                actions = actions.reshape((-1, *self.action_space.shape))
-                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+    def _step_rewards(self, rewards: np.ndarray, step: RolloutStep) -> np.ndarray:
+        return np.array(rewards, dtype=np.float32)  # the master's rewards
 
-            check_finite_actions(clipped_actions, n_steps, "MLSHPPO")
-            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
-            # fail fast on non-finite observations / rewards (one NaN would poison every parameter)
-            check_finite_step(new_obs, rewards, n_steps, "MLSHPPO")
+    def _terminal_values(self, terminal_obs: Any, idx: int, step: RolloutStep) -> tuple[th.Tensor, th.Tensor]:
+        # timeouts: each level bootstraps with its own value of the terminal observation (SB3 issue #633)
+        terminal_value = self.policy.subpolicy_values(terminal_obs, step.extras.chosen[idx : idx + 1])[0]
+        return terminal_value, self.policy.master_values(terminal_obs)[0]
 
-            self.num_timesteps += env.num_envs
+    def _bootstrap_timeout(self, rewards: np.ndarray, idx: int, terminal_values: Any, step_rewards: Any) -> None:
+        terminal_value, terminal_master_value = terminal_values
+        rewards[idx] += self.gamma * terminal_value.item()
+        step_rewards[idx] += self.master_gamma * terminal_master_value.item()
 
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
+    def _add_step(  # type: ignore[override]
+        self, rollout_buffer: MLSHRolloutBuffer, actions: np.ndarray, rewards: np.ndarray, step: RolloutStep, step_rewards: Any
+    ) -> None:
+        out = step.extras
+        rollout_buffer.add(
+            self._last_obs,  # type: ignore[arg-type]
+            actions,
+            rewards,
+            self._last_episode_starts,  # type: ignore[arg-type]
+            out.values,
+            out.log_prob,
+            chosen=out.chosen,
+            decision=out.decided,
+            master_value=out.master_values,
+            master_log_prob=out.master_log_prob,
+            master_reward=step_rewards,
+        )
 
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
+    def _last_values(self, new_obs: Any, dones: np.ndarray, carry: tuple[th.Tensor, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
+        new_obs_tensor = obs_as_tensor(new_obs, self.device)
+        return self.policy.subpolicy_values(new_obs_tensor, carry[0]), self.policy.master_values(new_obs_tensor)
 
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = actions.reshape(-1, 1)
-
-            # timeouts: each level bootstraps with its own value of the terminal observation (SB3 issue #633)
-            master_rewards = np.array(rewards, dtype=np.float32)
-            for idx, done in enumerate(dones):
-                if (
-                    done
-                    and infos[idx].get("terminal_observation") is not None
-                    and infos[idx].get("TimeLimit.truncated", False)
-                ):
-                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
-                        terminal_value = self.policy.subpolicy_values(terminal_obs, chosen[idx : idx + 1])[0]
-                        terminal_master_value = self.policy.master_values(terminal_obs)[0]
-                    rewards[idx] += self.gamma * terminal_value.item()
-                    master_rewards[idx] += self.master_gamma * terminal_master_value.item()
-
-            rollout_buffer.add(
-                self._last_obs,  # type: ignore[arg-type]
-                actions,
-                rewards,
-                self._last_episode_starts,  # type: ignore[arg-type]
-                out.values,
-                out.log_prob,
-                chosen=out.chosen,
-                decision=out.decided,
-                master_value=out.master_values,
-                master_log_prob=out.master_log_prob,
-                master_reward=master_rewards,
-            )
-            self._last_obs = new_obs
-            self._last_episode_starts = dones
-
-        with th.no_grad():
-            new_obs_tensor = obs_as_tensor(new_obs, self.device)
-            values = self.policy.subpolicy_values(new_obs_tensor, chosen)
-            master_values = self.policy.master_values(new_obs_tensor)
-
+    def _compute_returns(  # type: ignore[override]
+        self, rollout_buffer: MLSHRolloutBuffer, values: Any, dones: np.ndarray, carry: tuple[th.Tensor, th.Tensor]
+    ) -> None:
+        """Both levels' returns and advantages; the usage of the sub-policies is logged (``mlsh/*``)."""
+        values, master_values = values
         rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
         rollout_buffer.compute_master_returns_and_advantage(last_values=master_values, dones=dones)
-        self._last_chosen = chosen.cpu().numpy()
+        self._last_chosen = carry[0].cpu().numpy()
         stats = subpolicy_usage_statistics(rollout_buffer.chosen, self.policy.n_subpolicies, rollout_buffer.decisions)
         for key, value in stats.items():
             if key != "n_steps":
                 self.logger.record(f"mlsh/{key}", value)
-
-        callback.update_locals(locals())
-
-        callback.on_rollout_end()
-
-        return True
 
     # --- update (SB3 2.9.2 PPO.train, line order kept, once for the master and once for the sub-policies) ---------
     def _ppo_epochs(self, level: str) -> dict[str, float]:
@@ -466,13 +423,10 @@ class MLSHPPO(OnPolicyAlgorithm):
                     weights = 1.0 / counts[data.chosen]
                 advantages = data.advantages
 
-                ratio = th.exp(log_prob - data.old_log_prob)
+                policy_loss, ratio = ppo_surrogate(
+                    log_prob.unsqueeze(-1), data.old_log_prob, advantages.unsqueeze(-1), clip_range, weights=weights
+                )
                 max_deviation = max(max_deviation, (ratio - 1).abs().max().item())
-
-                policy_loss_1 = advantages * ratio
-                policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
-                policy_loss = -(th.min(policy_loss_1, policy_loss_2) * weights).sum()
-
                 pg_losses.append(policy_loss.item())
                 clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
 

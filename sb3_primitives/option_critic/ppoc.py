@@ -40,7 +40,6 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
@@ -52,16 +51,14 @@ from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
     check_choice,
-    check_finite_actions,
     check_finite_losses,
-    check_finite_parameters,
-    check_finite_step,
     check_float,
     check_int,
     check_optional,
 )
 from sb3_primitives.common.files import atomic_save
-from sb3_primitives.common.vec_env import step_env
+from sb3_primitives.common.losses import ppo_surrogate
+from sb3_primitives.common.on_policy_algorithm import HookedOnPolicyAlgorithm, RolloutStep
 from sb3_primitives.option_critic.buffers import (
     OPTION_ADVANTAGES,
     OptionDictRolloutBuffer,
@@ -94,7 +91,7 @@ def _masked_normalize(values: th.Tensor, mask: th.Tensor) -> th.Tensor:
     return (values - mean) / (std + 1e-8)
 
 
-class OptionCriticPPO(OnPolicyAlgorithm):
+class OptionCriticPPO(HookedOnPolicyAlgorithm):
     """
     Option-Critic with PPO updates (PPOC; module docstring for the losses and the choices).
 
@@ -252,111 +249,59 @@ class OptionCriticPPO(OnPolicyAlgorithm):
     def _continuation_values(self, obs: Any, options: th.Tensor) -> th.Tensor:
         return self.policy.continuation_values(obs, options, self.deliberation_cost)
 
-    def collect_rollouts(
-        self,
-        env: VecEnv,
-        callback: BaseCallback,
-        rollout_buffer: RolloutBuffer,
-        n_rollout_steps: int,
-    ) -> bool:
-        """
-        SB3 2.9.2's ``OnPolicyAlgorithm.collect_rollouts`` in its line order, acting with the option state (terminate,
-        re-draw, act) and storing the option fields (:mod:`~sb3_primitives.option_critic.buffers`).
-        """
-        assert self._last_obs is not None, "No previous observation was provided"
+    # --- the rollout's hooks (HookedOnPolicyAlgorithm.collect_rollouts): act with the option state ------------------
+    _who = "OptionCriticPPO"
+
+    def _start_rollout(self, env: VecEnv, rollout_buffer: RolloutBuffer) -> None:
         assert isinstance(rollout_buffer, OptionRolloutBuffer | OptionDictRolloutBuffer)
-        self.policy.set_training_mode(False)
 
-        n_steps = 0
-        rollout_buffer.reset()
+    def _rollout_step(self, obs_tensor: Any, carry: Any) -> RolloutStep:
+        """Terminate, re-draw, act; the extras are the step, the previous options and the episode starts."""
+        previous = th.as_tensor(self._last_options, device=self.device)
+        starts = th.as_tensor(self._last_episode_starts, device=self.device).bool()
+        step = self.policy.act(obs_tensor, previous, starts)
+        return RolloutStep(step.actions, step.q_chosen, step.log_prob, extras=(step, previous, starts))
 
-        callback.on_rollout_start()
+    def _terminal_values(self, terminal_obs: Any, idx: int, step: RolloutStep) -> th.Tensor:
+        # Timeouts bootstrap with U(s_T, o_t) (SB3 GitHub issue #633)
+        return self._continuation_values(terminal_obs, step.extras[0].options[idx : idx + 1])[0]
 
-        while n_steps < n_rollout_steps:
-            with th.no_grad():
-                obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                previous = th.as_tensor(self._last_options, device=self.device)
-                starts = th.as_tensor(self._last_episode_starts, device=self.device).bool()
-                try:
-                    step = self.policy.act(obs_tensor, previous, starts)
-                except (ValueError, RuntimeError):  # torch.distributions refuse NaN: say why when the parameters are
-                    check_finite_parameters(self.policy, "OptionCriticPPO")
-                    raise
-            actions = step.actions.cpu().numpy()
+    def _bootstrap_timeout(self, rewards: np.ndarray, idx: int, terminal_values: Any, step_rewards: Any) -> None:
+        rewards[idx] += self.gamma * terminal_values.item()
 
-            clipped_actions = actions
-            if isinstance(self.action_space, spaces.Box):
-                clipped_actions = np.clip(actions, self.action_space.low, self.action_space.high)
+    def _add_step(  # type: ignore[override]
+        self,
+        rollout_buffer: OptionRolloutBuffer | OptionDictRolloutBuffer,
+        actions: np.ndarray,
+        rewards: np.ndarray,
+        rollout_step: RolloutStep,
+        step_rewards: Any,
+    ) -> None:
+        """The option fields (:mod:`~sb3_primitives.option_critic.buffers`), then SB3's."""
+        step, previous, starts = rollout_step.extras
+        c = self.deliberation_cost
+        if self.option_value == "sampled":
+            previous_next = step.q_chosen - c * step.terminated.float()
+        else:
+            previous_next = (1 - step.beta_previous) * step.q_previous + step.beta_previous * (step.state_value - c)
+        rollout_buffer.add_option_fields(
+            chosen=step.options,
+            previous_options=th.where(starts, th.full_like(step.options, -1), previous.long()),
+            terminated=step.terminated,
+            redrawn=step.redrawn,
+            option_log_probs=step.option_log_prob,
+            state_values=step.state_value,
+            termination_advantages=step.q_previous - step.state_value + self.termination_reg + c,
+            previous_next_values=previous_next,
+        )
+        super()._add_step(rollout_buffer, actions, rewards, rollout_step, step_rewards)
+        self._last_options = step.options.cpu().numpy()
 
-            check_finite_actions(clipped_actions, n_steps, "OptionCriticPPO")
-            new_obs, rewards, dones, infos = step_env(env, clipped_actions, n_steps)  # a dead worker: its env index
-            # fail fast on non-finite observations / rewards (one NaN would poison every parameter)
-            check_finite_step(new_obs, rewards, n_steps, "OptionCriticPPO")
-
-            self.num_timesteps += env.num_envs
-
-            callback.update_locals(locals())
-            if not callback.on_step():
-                return False
-
-            self._update_info_buffer(infos, dones)
-            n_steps += 1
-
-            if isinstance(self.action_space, spaces.Discrete):
-                actions = actions.reshape(-1, 1)
-
-            # Timeouts bootstrap with U(s_T, o_t) (SB3 GitHub issue #633)
-            for idx, done in enumerate(dones):
-                if (
-                    done
-                    and infos[idx].get("terminal_observation") is not None
-                    and infos[idx].get("TimeLimit.truncated", False)
-                ):
-                    terminal_obs = self.policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                    with th.no_grad():
-                        terminal_value = self._continuation_values(terminal_obs, step.options[idx : idx + 1])[0]
-                    rewards[idx] += self.gamma * terminal_value.item()
-
-            c = self.deliberation_cost
-            if self.option_value == "sampled":
-                previous_next = step.q_chosen - c * step.terminated.float()
-            else:
-                previous_next = (1 - step.beta_previous) * step.q_previous + step.beta_previous * (step.state_value - c)
-            rollout_buffer.add_option_fields(
-                chosen=step.options,
-                previous_options=th.where(starts, th.full_like(step.options, -1), previous.long()),
-                terminated=step.terminated,
-                redrawn=step.redrawn,
-                option_log_probs=step.option_log_prob,
-                state_values=step.state_value,
-                termination_advantages=step.q_previous - step.state_value + self.termination_reg + c,
-                previous_next_values=previous_next,
-            )
-            rollout_buffer.add(
-                self._last_obs,  # type: ignore[arg-type]
-                actions,
-                rewards,
-                self._last_episode_starts,  # type: ignore[arg-type]
-                step.q_chosen,
-                step.log_prob,
-            )
-            self._last_obs = new_obs
-            self._last_episode_starts = dones
-            self._last_options = step.options.cpu().numpy()
-
-        with th.no_grad():
-            values = self._continuation_values(
-                obs_as_tensor(new_obs, self.device),
-                th.as_tensor(self._last_options, device=self.device),
-            )
-
-        rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
-
-        callback.update_locals(locals())
-
-        callback.on_rollout_end()
-
-        return True
+    def _last_values(self, new_obs: Any, dones: np.ndarray, carry: Any) -> th.Tensor:
+        return self._continuation_values(
+            obs_as_tensor(new_obs, self.device),
+            th.as_tensor(self._last_options, device=self.device),
+        )
 
     def train(self) -> None:
         """Update the networks on the rollout (the losses of the module docstring); PPO.train's structure (SB3 2.9.2)."""
@@ -385,11 +330,10 @@ class OptionCriticPPO(OnPolicyAlgorithm):
                 if self.normalize_advantage and len(advantages) > 1:
                     advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
-                # intra-option policies: exactly 1 at the first minibatch of an update
-                ratio = th.exp(log_prob - rollout_data.old_log_prob)
-                policy_loss_1 = advantages * ratio
-                policy_loss_2 = advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)
-                policy_loss = -th.min(policy_loss_1, policy_loss_2).mean()
+                # intra-option policies: the ratio is exactly 1 at the first minibatch of an update
+                policy_loss, ratio = ppo_surrogate(
+                    log_prob.unsqueeze(-1), rollout_data.old_log_prob, advantages.unsqueeze(-1), clip_range
+                )
                 pg_losses.append(policy_loss.item())
                 clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
 
@@ -401,14 +345,17 @@ class OptionCriticPPO(OnPolicyAlgorithm):
                     option_adv = rollout_data.option_advantages
                     if self.normalize_advantage:
                         option_adv = _masked_normalize(option_adv, drawn)
-                    option_ratio = th.exp(option_log_prob - rollout_data.old_option_log_prob)
-                    option_surrogate = th.min(
-                        option_adv * option_ratio, option_adv * th.clamp(option_ratio, 1 - clip_range, 1 + clip_range)
+                    option_loss, option_ratio = ppo_surrogate(
+                        option_log_prob.unsqueeze(-1),
+                        rollout_data.old_option_log_prob,
+                        option_adv.unsqueeze(-1),
+                        clip_range,
+                        weights=drawn,
+                        total=n_drawn,
                     )
-                    option_loss = -(option_surrogate * drawn).sum() / n_drawn
                     option_losses.append(option_loss.item())
                     option_clip_fractions.append(
-                        ((th.abs(option_ratio - 1) > clip_range).float() * drawn).sum().item() / n_drawn.item()
+                        ((th.abs(option_ratio[:, 0] - 1) > clip_range).float() * drawn).sum().item() / n_drawn.item()
                     )
                     entropy_loss = entropy_loss - th.mean(option_entropy)
                 else:
