@@ -12,7 +12,7 @@ import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from sb3_primitives import A2C, PPO, RecurrentPrimitivesPPO
-from sb3_primitives.common.on_policy import SB3_SOURCE_HASHES, SB3_VERSION
+from sb3_primitives.common.on_policy_algorithm import SB3_SOURCE_HASHES, SB3_VERSION
 
 DATA = pathlib.Path(__file__).parent / "data"
 
@@ -93,7 +93,8 @@ def _source_hash(function) -> str:
 
 
 def test_copied_sb3_code_matches_installed_sb3():
-    """on_policy.py reproduces SB3's collect_rollouts and PPO.train: an SB3 upgrade that changes them must be noticed."""
+    """The one copy of SB3's collect_rollouts and PPO.train's epoch loop (common/on_policy_algorithm.py), the rest of
+    PPO.train (common/on_policy.py) and predict: an SB3 upgrade that changes them must be noticed."""
     sources = {
         "OnPolicyAlgorithm.collect_rollouts": OnPolicyAlgorithm.collect_rollouts,
         "PPO.train": sb3.PPO.train,
@@ -103,12 +104,13 @@ def test_copied_sb3_code_matches_installed_sb3():
     changed = [name for name, function in sources.items() if _source_hash(function) != SB3_SOURCE_HASHES[name]]
     assert not changed, (
         f"stable-baselines3 {sb3.__version__} changed {changed} (the copies follow {SB3_VERSION}): port the changes into "
-        "sb3_primitives/common/on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
+        "sb3_primitives/common/on_policy_algorithm.py / on_policy.py / policies.py, then update SB3_SOURCE_HASHES"
     )
 
 
 def test_copied_sb3_contrib_code_matches_installed_sb3_contrib():
-    """recurrent/on_policy.py and recurrent/policies.py reproduce sb3-contrib's recurrent rollouts and predict."""
+    """recurrent/on_policy.py (the rollout hooks) and recurrent/policies.py reproduce sb3-contrib's recurrent rollouts
+    and predict."""
     import sb3_contrib
     from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 

@@ -375,48 +375,29 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
 
         terms: dict[str, list[float]] = {}
         clip_fractions = []
-        approx_kl_divs: list[float] = []
 
-        continue_training = True
-        # train for n_epochs epochs
-        for epoch in range(self._n_train_epochs):
-            approx_kl_divs = []
-            # Do a complete pass on the rollout buffer
-            for rollout_data in self.rollout_buffer.get(self._train_batch_size):
-                # primitives: every term of paper eq. 5 (losses.py); PPO and A2C differ in the surrogate only
-                losses = primitive_losses(self.policy, rollout_data, surrogate, coefs, clip_range_vf)
-                loss = losses["loss"]
+        def minibatch_loss(rollout_data: Any) -> tuple[th.Tensor, th.Tensor]:
+            # primitives: every term of paper eq. 5 (losses.py); PPO and A2C differ in the surrogate only
+            losses = primitive_losses(self.policy, rollout_data, surrogate, coefs, clip_range_vf)
 
-                # Logging
-                values = {name: losses[name].item() for name in logged_terms}
-                check_finite_losses(values)
-                for name, value in values.items():
-                    terms.setdefault(name, []).append(value)
-                if clip_range is not None:
-                    clip_fractions.append(th.mean((th.abs(losses["ratio"] - 1) > clip_range).float()).item())
+            # Logging
+            values = {name: losses[name].item() for name in logged_terms}
+            check_finite_losses(values)
+            for name, value in values.items():
+                terms.setdefault(name, []).append(value)
+            if clip_range is not None:
+                clip_fractions.append(th.mean((th.abs(losses["ratio"] - 1) > clip_range).float()).item())
+            return losses["loss"], losses["log_prob"]
 
-                # Calculate approximate form of reverse KL Divergence for early stopping (SB3 issue #417)
-                with th.no_grad():
-                    log_ratio = losses["log_prob"] - rollout_data.old_log_prob
-                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
-                    approx_kl_divs.append(float(approx_kl_div))
-
-                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
-                    continue_training = False
-                    if self.verbose >= 1:
-                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
-                    break
-
-                # Optimization step
-                self.policy.optimizer.zero_grad()
-                loss.backward()
-                # Clip grad norm
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-                self.policy.optimizer.step()
-
-            self._n_updates += 1
-            if not continue_training:
-                break
+        # train for n_epochs epochs (HookedOnPolicyAlgorithm._train_epochs: SB3's loop)
+        kl_divs, loss = self._train_epochs(
+            self._n_train_epochs,
+            partial(self.rollout_buffer.get, self._train_batch_size),
+            minibatch_loss,
+            self.policy.optimizer,
+            self._clip_grad_norm,
+        )
+        approx_kl_divs = [float(kl) for kl in kl_divs[-1]]
 
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
 

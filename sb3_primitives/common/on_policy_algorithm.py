@@ -1,12 +1,14 @@
-"""The package's one rollout loop: SB3's ``OnPolicyAlgorithm`` whose ``collect_rollouts`` calls hooks.
+"""The package's one rollout loop and one PPO epoch loop: SB3's ``OnPolicyAlgorithm`` with hooks.
 
-:class:`HookedOnPolicyAlgorithm.collect_rollouts` reproduces stable-baselines3 2.9.2's
-``OnPolicyAlgorithm.collect_rollouts`` in its line order (SB3 has no hook in it); the lines that differ are marked
-``# hook:``. Every algorithm of the package collects its rollouts through it and overrides hooks instead:
-the primitives (:class:`~sb3_primitives.common.on_policy.PrimitivesOnPolicyMixin`), their recurrent variant
-(:mod:`sb3_primitives.recurrent.on_policy`), Option-Critic and MLSH.
+:meth:`HookedOnPolicyAlgorithm.collect_rollouts` reproduces stable-baselines3 2.9.2's
+``OnPolicyAlgorithm.collect_rollouts`` and :meth:`HookedOnPolicyAlgorithm._train_epochs` the epoch loop of its
+``PPO.train``, in their line order (SB3 has no hook in either); the lines that differ are marked ``# hook:``. Every
+algorithm of the package runs them and overrides hooks instead of copying them: the primitives
+(:class:`~sb3_primitives.common.on_policy.PrimitivesOnPolicyMixin`, whose A2C runs one epoch of one batch), their
+recurrent variant (:mod:`sb3_primitives.recurrent.on_policy`), Option-Critic and MLSH (once per level).
 """
 
+from collections.abc import Callable, Iterable
 from contextlib import AbstractContextManager
 from typing import Any, NamedTuple
 
@@ -22,9 +24,9 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_primitives.common.checks import check_finite_actions, check_finite_parameters, check_finite_step
 from sb3_primitives.common.vec_env import step_env
 
-# The SB3 code reproduced in the package follows this version: collect_rollouts here, PPO.train (which A2C runs with
-# one epoch) in common/on_policy.py, BasePolicy.predict in common/policies.py; tests/test_compat.py fails when the
-# installed SB3's copies differ from it (hashes of inspect.getsource).
+# The SB3 code reproduced in the package follows this version: collect_rollouts and PPO.train's epoch loop here,
+# the rest of PPO.train (which A2C runs with one epoch) in common/on_policy.py, BasePolicy.predict in
+# common/policies.py; tests/test_compat.py fails when the installed SB3's copies differ (hashes of inspect.getsource).
 SB3_VERSION = "2.9.2"
 SB3_SOURCE_HASHES = {
     "OnPolicyAlgorithm.collect_rollouts": "07f9eed35d9d7392",
@@ -199,6 +201,73 @@ class HookedOnPolicyAlgorithm(OnPolicyAlgorithm):
         callback.on_rollout_end()
 
         return True
+
+    target_kl: float | None = None
+
+    def _train_epochs(
+        self,
+        n_epochs: int,
+        batches: Callable[[], Iterable[Any]],
+        minibatch_loss: Callable[[Any], tuple[th.Tensor, th.Tensor]],
+        optimizer: th.optim.Optimizer,
+        clip_gradients: Callable[[], Any],
+        label: str = "",
+        count_updates: bool = True,
+    ) -> tuple[list[list[np.ndarray]], th.Tensor]:
+        """
+        SB3 2.9.2's ``PPO.train`` epoch loop (its line order): the minibatches of each epoch, the approximate KL and
+        its early stop (``target_kl``), the optimizer step. What differs between the algorithms (the loss and its
+        logs) is ``minibatch_loss``.
+
+        :param n_epochs: Passes over the rollout
+        :param batches: A new pass of minibatches (each has ``old_log_prob``)
+        :param minibatch_loss: A minibatch -> its loss and the new log-probs (logging what else the algorithm logs)
+        :param optimizer: The optimizer to step
+        :param clip_gradients: Clips the gradients (after ``backward``)
+        :param label: In the early-stopping message
+        :param count_updates: Whether each epoch counts one update (``_n_updates``, as SB3's)
+        :return: the approximate KL of each minibatch, per epoch run (SB3 logs the last epoch's), and the last
+            minibatch's loss
+        """
+        loss = th.zeros(())
+        epochs_kl_divs: list[list[np.ndarray]] = []
+        continue_training = True
+        # train for n_epochs epochs
+        for epoch in range(n_epochs):
+            approx_kl_divs: list[np.ndarray] = []
+            epochs_kl_divs.append(approx_kl_divs)
+            # Do a complete pass on the rollout buffer
+            for rollout_data in batches():
+                loss, log_prob = minibatch_loss(rollout_data)  # hook: the algorithm's loss
+
+                # Calculate approximate form of reverse KL Divergence for early stopping (SB3 issue #417)
+                with th.no_grad():
+                    log_ratio = log_prob - rollout_data.old_log_prob
+                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
+                    approx_kl_divs.append(approx_kl_div)
+
+                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping{label} at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
+                    break
+
+                # Optimization step
+                optimizer.zero_grad()
+                loss.backward()
+                # Clip grad norm
+                clip_gradients()
+                optimizer.step()
+
+            if count_updates:
+                self._n_updates += 1
+            if not continue_training:
+                break
+        return epochs_kl_divs, loss
+
+    def _clip_grad_norm(self) -> None:
+        """SB3's gradient clipping: the norm of every parameter's gradient to ``max_grad_norm``."""
+        th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
 
 
 __all__ = ["SB3_SOURCE_HASHES", "SB3_VERSION", "HookedOnPolicyAlgorithm", "RolloutStep"]

@@ -399,72 +399,64 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         params = self.policy.master_parameters() if master else self.policy.subpolicy_parameters()
         ent_coef = self.master_ent_coef if master else self.ent_coef
         k = self.policy.n_subpolicies
-        entropy_losses, pg_losses, value_losses, clip_fractions, approx_kl_divs = [], [], [], [], []
+        entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
         max_deviation = 0.0
-        continue_training = True
-        for epoch in range(self.n_epochs):
-            batches = (
-                self.rollout_buffer.get_master(self.master_batch_size, self.normalize_advantage)
-                if master
-                else self.rollout_buffer.get(self.batch_size, self.normalize_advantage)
+
+        def batches() -> Any:
+            if master:
+                return self.rollout_buffer.get_master(self.master_batch_size, self.normalize_advantage)
+            return self.rollout_buffer.get(self.batch_size, self.normalize_advantage)
+
+        def minibatch_loss(data: Any) -> tuple[th.Tensor, th.Tensor]:
+            nonlocal max_deviation
+            entropy: th.Tensor | None
+            if isinstance(data, MasterRolloutBufferSamples):
+                values, log_prob, entropy = self.policy.evaluate_master(data.observations, data.chosen)
+                weights = th.full_like(log_prob, 1.0 / len(log_prob))
+            else:
+                actions = data.actions
+                if isinstance(self.action_space, spaces.Discrete):
+                    actions = actions.long().flatten()
+                values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions, data.chosen)
+                # each sub-policy's loss is a mean over its own samples (MLSH's split_segments)
+                counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
+                weights = 1.0 / counts[data.chosen]
+            advantages = data.advantages
+
+            policy_loss, ratio = ppo_surrogate(
+                log_prob.unsqueeze(-1), data.old_log_prob, advantages.unsqueeze(-1), clip_range, weights=weights
             )
-            for data in batches:
-                entropy: th.Tensor | None
-                if isinstance(data, MasterRolloutBufferSamples):
-                    values, log_prob, entropy = self.policy.evaluate_master(data.observations, data.chosen)
-                    weights = th.full_like(log_prob, 1.0 / len(log_prob))
-                else:
-                    actions = data.actions
-                    if isinstance(self.action_space, spaces.Discrete):
-                        actions = actions.long().flatten()
-                    values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions, data.chosen)
-                    # each sub-policy's loss is a mean over its own samples (MLSH's split_segments)
-                    counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
-                    weights = 1.0 / counts[data.chosen]
-                advantages = data.advantages
+            max_deviation = max(max_deviation, (ratio - 1).abs().max().item())
+            pg_losses.append(policy_loss.item())
+            clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
 
-                policy_loss, ratio = ppo_surrogate(
-                    log_prob.unsqueeze(-1), data.old_log_prob, advantages.unsqueeze(-1), clip_range, weights=weights
-                )
-                max_deviation = max(max_deviation, (ratio - 1).abs().max().item())
-                pg_losses.append(policy_loss.item())
-                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+            if clip_range_vf is None:
+                values_pred = values
+            else:
+                values_pred = data.old_values + th.clamp(values - data.old_values, -clip_range_vf, clip_range_vf)
+            value_loss = ((data.returns - values_pred).square() * weights).sum()
+            value_losses.append(value_loss.item())
 
-                if clip_range_vf is None:
-                    values_pred = values
-                else:
-                    values_pred = data.old_values + th.clamp(values - data.old_values, -clip_range_vf, clip_range_vf)
-                value_loss = ((data.returns - values_pred).square() * weights).sum()
-                value_losses.append(value_loss.item())
+            entropy_loss = (log_prob * weights).sum() if entropy is None else -(entropy * weights).sum()
+            entropy_losses.append(entropy_loss.item())
 
-                entropy_loss = (log_prob * weights).sum() if entropy is None else -(entropy * weights).sum()
-                entropy_losses.append(entropy_loss.item())
+            loss = policy_loss + ent_coef * entropy_loss + self.vf_coef * value_loss
+            if not th.isfinite(loss):
+                terms = dict(policy_loss=pg_losses[-1], value_loss=value_losses[-1], entropy_loss=entropy_losses[-1])
+                check_finite_losses(dict(terms, loss=loss.item()), f"MLSHPPO ({level})")
+            return loss, log_prob
 
-                loss = policy_loss + ent_coef * entropy_loss + self.vf_coef * value_loss
-                if not th.isfinite(loss):
-                    terms = dict(policy_loss=pg_losses[-1], value_loss=value_losses[-1], entropy_loss=entropy_losses[-1])
-                    check_finite_losses(dict(terms, loss=loss.item()), f"MLSHPPO ({level})")
+        def clip_gradients() -> None:
+            if master:
+                th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+            else:
+                _clip_per_subpolicy(params, k, self.max_grad_norm)
 
-                with th.no_grad():
-                    log_ratio = log_prob - data.old_log_prob
-                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
-                    approx_kl_divs.append(approx_kl_div)
-
-                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
-                    continue_training = False
-                    if self.verbose >= 1:
-                        print(f"Early stopping ({level}) at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
-                    break
-
-                optimizer.zero_grad()
-                loss.backward()
-                if master:
-                    th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
-                else:
-                    _clip_per_subpolicy(params, k, self.max_grad_norm)
-                optimizer.step()
-            if not continue_training:
-                break
+        # HookedOnPolicyAlgorithm._train_epochs: SB3's epoch loop (the updates are counted in train)
+        kl_divs, _ = self._train_epochs(
+            self.n_epochs, batches, minibatch_loss, optimizer, clip_gradients, label=f" ({level})", count_updates=False
+        )
+        approx_kl_divs = [kl for epoch_kl_divs in kl_divs for kl in epoch_kl_divs]  # MLSH: every epoch's
         self.last_ratio_deviation[level] = max_deviation
         return dict(
             entropy_loss=float(np.mean(entropy_losses)) if entropy_losses else float("nan"),

@@ -34,6 +34,7 @@ logged as ``options/*`` at every update.
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -315,96 +316,84 @@ class OptionCriticPPO(HookedOnPolicyAlgorithm):
         entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
         option_losses, option_clip_fractions, termination_losses, betas = [], [], [], []
 
-        continue_training = True
-        for epoch in range(self.n_epochs):
-            approx_kl_divs = []
-            for rollout_data in self.rollout_buffer.get(self.batch_size):
-                actions = rollout_data.actions
-                if isinstance(self.action_space, spaces.Discrete):
-                    actions = rollout_data.actions.long().flatten()
+        def minibatch_loss(rollout_data: Any) -> tuple[th.Tensor, th.Tensor]:
+            actions = rollout_data.actions
+            if isinstance(self.action_space, spaces.Discrete):
+                actions = rollout_data.actions.long().flatten()
 
-                log_prob, entropy, q_chosen, beta_previous, option_log_prob, option_entropy = self.policy.evaluate(
-                    rollout_data.observations, actions, rollout_data.chosen, rollout_data.previous_options
+            log_prob, entropy, q_chosen, beta_previous, option_log_prob, option_entropy = self.policy.evaluate(
+                rollout_data.observations, actions, rollout_data.chosen, rollout_data.previous_options
+            )
+            advantages = rollout_data.advantages
+            if self.normalize_advantage and len(advantages) > 1:
+                advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+            # intra-option policies: the ratio is exactly 1 at the first minibatch of an update
+            policy_loss, ratio = ppo_surrogate(
+                log_prob.unsqueeze(-1), rollout_data.old_log_prob, advantages.unsqueeze(-1), clip_range
+            )
+            pg_losses.append(policy_loss.item())
+            clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+
+            # policy over options, on the steps that drew an option
+            entropy_loss = -th.mean(entropy)
+            drawn = rollout_data.redrawn
+            if softmax:
+                n_drawn = drawn.sum().clamp(min=1.0)
+                option_adv = rollout_data.option_advantages
+                if self.normalize_advantage:
+                    option_adv = _masked_normalize(option_adv, drawn)
+                option_loss, option_ratio = ppo_surrogate(
+                    option_log_prob.unsqueeze(-1),
+                    rollout_data.old_option_log_prob,
+                    option_adv.unsqueeze(-1),
+                    clip_range,
+                    weights=drawn,
+                    total=n_drawn,
                 )
-                advantages = rollout_data.advantages
-                if self.normalize_advantage and len(advantages) > 1:
-                    advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
-
-                # intra-option policies: the ratio is exactly 1 at the first minibatch of an update
-                policy_loss, ratio = ppo_surrogate(
-                    log_prob.unsqueeze(-1), rollout_data.old_log_prob, advantages.unsqueeze(-1), clip_range
+                option_losses.append(option_loss.item())
+                option_clip_fractions.append(
+                    ((th.abs(option_ratio[:, 0] - 1) > clip_range).float() * drawn).sum().item() / n_drawn.item()
                 )
-                pg_losses.append(policy_loss.item())
-                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
+                entropy_loss = entropy_loss - th.mean(option_entropy)
+            else:
+                option_loss = th.zeros((), device=self.device)
 
-                # policy over options, on the steps that drew an option
-                entropy_loss = -th.mean(entropy)
-                drawn = rollout_data.redrawn
-                if softmax:
-                    n_drawn = drawn.sum().clamp(min=1.0)
-                    option_adv = rollout_data.option_advantages
-                    if self.normalize_advantage:
-                        option_adv = _masked_normalize(option_adv, drawn)
-                    option_loss, option_ratio = ppo_surrogate(
-                        option_log_prob.unsqueeze(-1),
-                        rollout_data.old_option_log_prob,
-                        option_adv.unsqueeze(-1),
-                        clip_range,
-                        weights=drawn,
-                        total=n_drawn,
-                    )
-                    option_losses.append(option_loss.item())
-                    option_clip_fractions.append(
-                        ((th.abs(option_ratio[:, 0] - 1) > clip_range).float() * drawn).sum().item() / n_drawn.item()
-                    )
-                    entropy_loss = entropy_loss - th.mean(option_entropy)
-                else:
-                    option_loss = th.zeros((), device=self.device)
+            # terminations, on the steps that continue an option
+            continuing = (rollout_data.previous_options >= 0).float()
+            termination_loss = (
+                beta_previous * rollout_data.termination_advantages * continuing
+            ).sum() / continuing.sum().clamp(min=1.0)
+            termination_losses.append(termination_loss.item())
+            betas.append(((beta_previous * continuing).sum() / continuing.sum().clamp(min=1.0)).item())
 
-                # terminations, on the steps that continue an option
-                continuing = (rollout_data.previous_options >= 0).float()
-                termination_loss = (
-                    beta_previous * rollout_data.termination_advantages * continuing
-                ).sum() / continuing.sum().clamp(min=1.0)
-                termination_losses.append(termination_loss.item())
-                betas.append(((beta_previous * continuing).sum() / continuing.sum().clamp(min=1.0)).item())
+            value_loss = F.mse_loss(rollout_data.returns, q_chosen)
+            value_losses.append(value_loss.item())
+            entropy_losses.append(entropy_loss.item())
 
-                value_loss = F.mse_loss(rollout_data.returns, q_chosen)
-                value_losses.append(value_loss.item())
-                entropy_losses.append(entropy_loss.item())
+            loss = (
+                policy_loss
+                + option_loss
+                + self.termination_coef * termination_loss
+                + self.ent_coef * entropy_loss
+                + self.vf_coef * value_loss
+            )
+            if not th.isfinite(loss):
+                terms = dict(policy_loss=pg_losses[-1], option_loss=option_loss.item(), loss=loss.item())
+                terms.update(termination_loss=termination_losses[-1], entropy_loss=entropy_losses[-1])
+                terms.update(value_loss=value_losses[-1])
+                check_finite_losses(terms, "OptionCriticPPO")
+            return loss, log_prob
 
-                loss = (
-                    policy_loss
-                    + option_loss
-                    + self.termination_coef * termination_loss
-                    + self.ent_coef * entropy_loss
-                    + self.vf_coef * value_loss
-                )
-                if not th.isfinite(loss):
-                    terms = dict(policy_loss=pg_losses[-1], option_loss=option_loss.item(), loss=loss.item())
-                    terms.update(termination_loss=termination_losses[-1], entropy_loss=entropy_losses[-1])
-                    terms.update(value_loss=value_losses[-1])
-                    check_finite_losses(terms, "OptionCriticPPO")
-
-                with th.no_grad():
-                    log_ratio = log_prob - rollout_data.old_log_prob
-                    approx_kl_div = th.mean((th.exp(log_ratio) - 1) - log_ratio).cpu().numpy()
-                    approx_kl_divs.append(approx_kl_div)
-
-                if self.target_kl is not None and approx_kl_div > 1.5 * self.target_kl:
-                    continue_training = False
-                    if self.verbose >= 1:
-                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_div:.2f}")
-                    break
-
-                self.policy.optimizer.zero_grad()
-                loss.backward()
-                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-                self.policy.optimizer.step()
-
-            self._n_updates += 1
-            if not continue_training:
-                break
+        # HookedOnPolicyAlgorithm._train_epochs: SB3's epoch loop
+        kl_divs, loss = self._train_epochs(
+            self.n_epochs,
+            partial(self.rollout_buffer.get, self.batch_size),
+            minibatch_loss,
+            self.policy.optimizer,
+            self._clip_grad_norm,
+        )
+        approx_kl_divs = kl_divs[-1]
 
         explained_var = explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten())
 
