@@ -1,7 +1,7 @@
 """The package's one rollout loop and one PPO epoch loop: SB3's ``OnPolicyAlgorithm`` with hooks.
 
 :meth:`HookedOnPolicyAlgorithm.collect_rollouts` reproduces stable-baselines3 2.9.2's
-``OnPolicyAlgorithm.collect_rollouts`` and :meth:`HookedOnPolicyAlgorithm._train_epochs` the epoch loop of its
+``OnPolicyAlgorithm.collect_rollouts`` and ``HookedOnPolicyAlgorithm._train_epochs`` the epoch loop of its
 ``PPO.train``, in their line order (SB3 has no hook in either); the lines that differ are marked ``# hook:``. Every
 algorithm of the package runs them and overrides hooks instead of copying them: the primitives
 (:class:`~sb3_primitives.common.on_policy.PrimitivesOnPolicyMixin`, whose A2C runs one epoch of one batch), their
@@ -37,7 +37,7 @@ SB3_SOURCE_HASHES = {
 
 
 class RolloutStep(NamedTuple):
-    """What :meth:`HookedOnPolicyAlgorithm._rollout_step` returns for one step of every env."""
+    """What ``HookedOnPolicyAlgorithm._rollout_step`` returns for one step of every env."""
 
     actions: th.Tensor
     values: th.Tensor  # what the buffer stores as SB3's ``values``
@@ -52,7 +52,7 @@ class HookedOnPolicyAlgorithm(OnPolicyAlgorithm):
     order, with hooks for what differs between the algorithms (the policy step, what a step stores, the timeout
     bootstrap, the buffer's ``add``, the last values) and the checks every algorithm gets: finite actions, finite
     observations and rewards (:mod:`~sb3_primitives.common.checks`), a dead env worker named
-    (:func:`~sb3_primitives.common.vec_env.step_env`), non-finite parameters named when the policy cannot act.
+    (``common.vec_env.step_env``), non-finite parameters named when the policy cannot act.
     The defaults are SB3's lines (no ``use_sde``).
     """
 

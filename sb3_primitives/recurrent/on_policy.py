@@ -1,6 +1,6 @@
 """What RecurrentPrimitivesPPO and RecurrentPrimitivesA2C share: rollouts that carry the cells' states.
 
-The rollout is the package's one loop (:class:`sb3_primitives.common.on_policy.HookedOnPolicyAlgorithm`); the hooks
+The rollout is the package's one loop (:class:`~sb3_primitives.common.on_policy_algorithm.HookedOnPolicyAlgorithm`); the hooks
 here reproduce sb3-contrib 2.9.2's ``RecurrentPPO.collect_rollouts`` lines that differ from SB3's (the states carried,
 reset at episode starts, stored, and used for the timeout and last values), with the per-primitive lines of
 :class:`sb3_primitives.common.on_policy.PrimitivesOnPolicyMixin` (marked ``# primitives:``). The update is the
