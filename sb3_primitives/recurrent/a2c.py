@@ -14,7 +14,7 @@ SelfRecurrentPrimitivesA2C = TypeVar("SelfRecurrentPrimitivesA2C", bound="Recurr
 
 class RecurrentPrimitivesA2C(RecurrentPrimitivesOnPolicyMixin, PrimitivesA2C):
     """
-    :class:`~sb3_primitives.PrimitivesA2C` with a recurrent cell per primitive: one gradient step per rollout on
+    :class:`~sb3_primitives.a2c.a2c.PrimitivesA2C` with a recurrent cell per primitive: one gradient step per rollout on
     its ``n_envs`` sequences of ``n_steps`` (split at episode starts), the cells' states carried between rollouts.
     Same arguments and defaults as ``PrimitivesA2C`` (SB3's A2C: ``n_steps=5``, RMSprop).
 

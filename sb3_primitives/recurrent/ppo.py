@@ -16,7 +16,7 @@ SelfRecurrentPrimitivesPPO = TypeVar("SelfRecurrentPrimitivesPPO", bound="Recurr
 
 class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
     """
-    :class:`~sb3_primitives.PrimitivesPPO` with a recurrent cell per primitive (the paper's observation-rnn): the
+    :class:`~sb3_primitives.ppo.ppo.PrimitivesPPO` with a recurrent cell per primitive (the paper's observation-rnn): the
     cells' states are carried through the rollout, reset at episode starts and stored, and minibatches are
     sequences (sb3-contrib's ``RecurrentPPO`` buffer and sequence minibatching). Same arguments as ``PrimitivesPPO``,
     with sb3-contrib ``RecurrentPPO``'s defaults (``n_steps=128``, ``batch_size=128``).
