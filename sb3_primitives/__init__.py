@@ -28,7 +28,7 @@ compat.install()  # old module paths (sb3_primitives.transfer, ...) for one rele
 PPO = PrimitivesPPO
 A2C = PrimitivesA2C
 
-__version__ = "0.7.0"
+__version__ = "0.8.0"
 
 __all__ = [
     "A2C",
