@@ -146,7 +146,7 @@ def _resolve_imported(app: Any, env: Any, node: Any, contnode: Any) -> Any:
 def _generate(app: Any) -> None:
     """Write the command line's ``--help`` texts and the experiments' list into ``_generated/`` (included by the guide)."""
     from sb3_primitives.cli import build_parser
-    from sb3_primitives.experiments.cli import list_experiments
+    from sb3_primitives.cli.reproduce import list_experiments
 
     out = os.path.join(app.srcdir, "_generated")
     os.makedirs(out, exist_ok=True)

@@ -198,16 +198,16 @@ def test_eval_with_vecnormalize_uses_the_saved_statistics(tmp_path, monkeypatch,
     venv = DummyVecEnv([lambda: __import__("gymnasium").make("CartPole-v1")])
     saved = VecNormalize.load(str(run / "CartPole-v1" / "vecnormalize.pkl"), venv)
     assert saved.obs_rms.count > 100  # statistics of the training run
-    from sb3_primitives import cli
+    from sb3_primitives.cli import evaluate
 
     seen = []
-    original = cli.evaluate_success
+    original = evaluate.evaluate_success
 
     def recording(model, env, n_episodes, deterministic, **kwargs):
         seen.append(env)
         return original(model, env, n_episodes=n_episodes, deterministic=deterministic, **kwargs)
 
-    monkeypatch.setattr(cli, "evaluate_success", recording)
+    monkeypatch.setattr(evaluate, "evaluate_success", recording)
     capsys.readouterr()
     assert main(["eval", "--env", "CartPole-v1", "--model", str(run), "--episodes", "2", "--n-envs", "1", "--json"]) == 0
     out = capsys.readouterr().out
@@ -756,20 +756,62 @@ def test_train_help_names_n_and_key_value(capsys):
     check_error(capsys, ["train", "--algo", "ppo", "--env", "CartPole-v1", "-n", "0"], "argument --timesteps/-n")
 
 
-def test_plot_subcommand_registered():
-    """``plot`` comes from sb3_primitives.analysis.plots.register_cli when that module exists."""
+def test_every_subcommand_registered():
+    """Each sub-command's module adds it (``register(subparsers)``), in the order of ``--help``."""
     from sb3_primitives.cli import build_parser
 
     parser = build_parser()
     choices = next(action.choices for action in parser._subparsers._group_actions)  # type: ignore[union-attr]
-    assert {"train", "eval"} <= set(choices)
-    try:
-        import sb3_primitives.analysis.plots as plots
-    except ModuleNotFoundError:
-        assert "plot" not in choices
-    else:
-        if hasattr(plots, "register_cli"):
-            assert "plot" in choices
+    assert list(choices) == ["train", "eval", "record", "enjoy", "plot", "reproduce"]
+
+
+def test_import_loads_no_plots_video_or_zoo():
+    """``import sb3_primitives.cli`` (and building the parser) imports neither matplotlib, the video writer nor rl-zoo3."""
+    heavy = ["matplotlib", "sb3_primitives.analysis.plots", "sb3_primitives.analysis.video", "rl_zoo3", "imageio"]
+    code = (
+        "import sys; import sb3_primitives.cli as cli; cli.build_parser(); "
+        f"print([name for name in {heavy!r} if name in sys.modules])"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=ENV, timeout=120, check=True)
+    assert result.stdout.strip() == "[]"
+
+
+def _imports(path: Path, package: str) -> set[str]:
+    """:return: the modules of ``package`` a file imports, at its top and inside its functions."""
+    import ast
+
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)  # a submodule, if it is one
+    return {name for name in names if name.startswith(package)}
+
+
+def test_no_import_cycle_in_cli_and_experiments():
+    """No module of ``cli/`` or ``experiments/`` imports one that imports it back, not even inside a function."""
+    root = Path(__file__).resolve().parents[1] / "sb3_primitives"
+    files = {
+        ".".join(("sb3_primitives", *path.relative_to(root).with_suffix("").parts)).removesuffix(".__init__"): path
+        for folder in ("cli", "experiments")
+        for path in (root / folder).glob("*.py")
+    }
+    # a package's __init__ imports its submodules: only the modules' own imports count
+    graph = {name: {dep for dep in _imports(path, "sb3_primitives") if dep in files and dep != name and not
+                    name.startswith(dep + ".")} for name, path in files.items()}  # fmt: skip
+    done: set[str] = set()
+
+    def visit(name: str, stack: tuple[str, ...]) -> None:
+        assert name not in stack, "import cycle: " + " -> ".join((*stack[stack.index(name) :], name))
+        if name not in done:
+            for dep in sorted(graph[name]):
+                visit(dep, (*stack, name))
+            done.add(name)
+
+    for name in sorted(graph):
+        visit(name, ())
 
 
 @pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None, reason="env_wrapper is parsed by rl-zoo3")

@@ -268,6 +268,15 @@ def test_bad_arguments(tmp_path, capsys, monkeypatch):
     assert not list(tmp_path.glob("*/*/seed_*"))  # nothing was run
 
 
+def test_reproduce_command_at_its_old_path():
+    """``reproduce`` moved from sb3_primitives.experiments.cli to sb3_primitives.cli.reproduce; the old path imports it."""
+    import sb3_primitives.cli.reproduce as reproduce
+
+    with pytest.warns(DeprecationWarning, match="moved to sb3_primitives.cli.reproduce"):
+        from sb3_primitives.experiments.cli import list_experiments, register_reproduce_cli
+    assert list_experiments is reproduce.list_experiments and register_reproduce_cli is reproduce.register
+
+
 def test_cli_reproduce(tmp_path, capsys):
     argv = ["reproduce", "bandits", "--seeds", "0", "1", "--budget", "64", "--eval-freq", "64", "--eval-episodes", "2",
             "--eval-envs", "2", "--env-kwargs", "max_steps=20", "--out", str(tmp_path)]  # fmt: skip

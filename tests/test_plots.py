@@ -29,7 +29,6 @@ from sb3_primitives.analysis.plots import (
     plot_usage_over_training,
     plot_usage_per_task,
     primitive_colors,
-    register_cli,
 )
 from sb3_primitives.analysis.usage import evaluate_usage, load_usage, spatial_usage, task_boundaries, usage_per_task
 
@@ -196,9 +195,12 @@ def test_learning_curves(logs, tmp_path):
         learning_curves(str(tmp_path))
 
 
-def test_cli_plots_every_figure(logs, tmp_path):
+def test_cli_plots_every_figure(logs, tmp_path, capsys):
+    from sb3_primitives.cli import main
+    from sb3_primitives.cli.plot import register
+
     parser = argparse.ArgumentParser(prog="sb3-primitives")
-    register_cli(parser.add_subparsers(dest="command"))
+    register(parser.add_subparsers(dest="command"))
     out = tmp_path / "out"
     args = parser.parse_args(["plot", logs["log_dir"], "--out", str(out), "--dpi", "50"])
     assert args.func(args) == 0
@@ -210,8 +212,19 @@ def test_cli_plots_every_figure(logs, tmp_path):
     empty.mkdir()
     args = parser.parse_args(["plot", str(empty)])
     assert args.func(args) == 1
-    args = parser.parse_args(["plot", str(tmp_path / "missing")])
-    assert args.func(args) == 2
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "missing")]) == 2
+    assert capsys.readouterr().err == f"sb3-primitives plot: error: log_dir: {str(tmp_path / 'missing')!r} is not a folder\n"
+
+
+def test_cli_names_what_the_plots_take():
+    """``sb3-primitives plot`` names the metrics, embedding methods and description without importing the plots."""
+    from sb3_primitives.cli import plot
+
+    assert plot.METRICS == sb3_primitives.analysis.logs.METRICS
+    assert plot.EMBEDDING_METHODS == sb3_primitives.analysis.plots.EMBEDDING_METHODS
+    summary = sb3_primitives.analysis.plots.plot_log_dir.__doc__.split(":param")[0]  # type: ignore[union-attr]
+    assert plot.DESCRIPTION.split() == summary.split()
 
 
 def test_colors():

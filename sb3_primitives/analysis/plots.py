@@ -23,17 +23,16 @@ folders of the learning curves (``ROOT/<method>/<seed>/``, the sources and their
 ``read_progress``, ``spatial_usage``, ``task_boundaries`` and ``usage_per_task`` can also be imported from here (their
 import path before 0.2).
 
-Command line (``sb3-primitives plot LOG_DIR [--out DIR]``): writes every figure LOG_DIR has data for, from any run
-folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo train``: ``<log folder>/<algo>/<env>_<N>/``; a plain
-rl-zoo3 or SB3 run folder gives the learning curve), and says for each figure it cannot draw why and how to get it.
-The learning curve shows the success rate when the runs report it and the episode return otherwise (``--metric``
-forces one); the curves are read by :mod:`sb3_primitives.analysis.logs` and smoothed with SB3's
-``results_plotter.window_func``.
+:func:`plot_log_dir` (the command line's ``sb3-primitives plot LOG_DIR [--out DIR]``, :mod:`sb3_primitives.cli.plot`)
+writes every figure LOG_DIR has data for, from any run folder (``sb3-primitives train`` / ``python -m sb3_primitives.zoo
+train``: ``<log folder>/<algo>/<env>_<N>/``; a plain rl-zoo3 or SB3 run folder gives the learning curve), and says for
+each figure it cannot draw why and how to get it. The learning curve shows the success rate when the runs report it
+and the episode return otherwise (``--metric`` forces one); the curves are read by :mod:`sb3_primitives.analysis.logs`
+and smoothed with SB3's ``results_plotter.window_func``.
 """
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import textwrap
@@ -634,7 +633,7 @@ def plot_learning_curves(
     return _save(fig, path, dpi)
 
 
-# --- everything a log folder has data for, and the command line ---------------------------------------------------
+# --- everything a log folder has data for ------------------------------------------------------------------------
 #: how to get each figure's data, for the messages of :func:`plot_log_dir`
 _HOW = {
     USAGE_FILE: f"train with `sb3-primitives train` (or `python -m sb3_primitives.zoo train`), or add "
@@ -744,48 +743,6 @@ def _learning_curve(log_dir: str, path: str, metric: str, dpi: int, say: Any) ->
     return []
 
 
-def _plot_command(args: argparse.Namespace) -> int:
-    try:
-        written = plot_log_dir(args.log_dir, args.out, metric=args.metric, method=args.embedding, dpi=args.dpi)
-    except (FileNotFoundError, ValueError, ImportError) as error:
-        print(f"sb3-primitives plot: error: {error}", file=sys.stderr)
-        return 2
-    if not written:
-        print(
-            f"sb3-primitives plot: nothing to plot in {args.log_dir!r} (expected a run folder: {USAGE_FILE}, {EVAL_FILE}, "
-            "evaluations.npz, progress.csv or *.monitor.csv, or a <method>/<seed>/ layout of them)",
-            file=sys.stderr,
-        )
-        return 1
-    for path in written:
-        print(path)
-    return 0
-
-
-def register_cli(subparsers: Any) -> None:
-    """
-    Add ``plot`` to the ``sb3-primitives`` command line: ``sb3-primitives plot LOG_DIR [--out DIR]``.
-
-    :param subparsers: What ``argparse.ArgumentParser.add_subparsers`` returned
-    """
-    parser = subparsers.add_parser(
-        "plot",
-        help="write the primitive-usage figures and learning curves of a log folder as PNGs",
-        description=plot_log_dir.__doc__.split(":param")[0].strip() if plot_log_dir.__doc__ else None,
-    )
-    parser.add_argument("log_dir", help="a run's log folder, or a ROOT/<method>/<seed>/ folder of runs")
-    parser.add_argument("--out", default=None, help="folder of the PNGs (default: LOG_DIR)")
-    parser.add_argument(
-        "--metric",
-        choices=("auto", *METRICS),
-        default="auto",
-        help="learning-curve metric (default auto: the success rate when the runs report it, else the episode return)",
-    )
-    parser.add_argument("--embedding", choices=EMBEDDING_METHODS, default="pca", help="embedding method (default: pca)")
-    parser.add_argument("--dpi", type=int, default=100, help="dots per inch (default: 100)")
-    parser.set_defaults(func=_plot_command)
-
-
 # the drawing functions, and the data functions of sb3_primitives.analysis.logs / .usage that were defined here
 __all__ = [
     "embed_2d",
@@ -802,7 +759,6 @@ __all__ = [
     "primitive_colors",
     "read_monitor",
     "read_progress",
-    "register_cli",
     "spatial_usage",
     "task_boundaries",
     "usage_per_task",

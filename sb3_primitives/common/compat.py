@@ -25,6 +25,7 @@ MOVED_MODULES: dict[str, str] = {
     **{f"sb3_primitives.{name}": f"sb3_primitives.tools.{name}" for name in ("continual", "transfer")},
     **{f"sb3_primitives.{name}": f"sb3_primitives.analysis.{name}" for name in (
         "callbacks", "evaluation", "logs", "plots", "usage", "video")},
+    "sb3_primitives.experiments.cli": "sb3_primitives.cli.reproduce",
 }
 
 

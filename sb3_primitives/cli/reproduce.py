@@ -16,12 +16,11 @@ import ast
 import sys
 from typing import Any
 
+from sb3_primitives.cli.errors import CLIError, at_least, warn
 from sb3_primitives.common.checks import OptionError
 
 
 def _key_values(items: list[str], option: str) -> dict[str, Any]:
-    from sb3_primitives.cli import CLIError
-
     parsed: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -56,12 +55,11 @@ def list_experiments() -> str:
 
 
 def _warn(line: str) -> None:
-    print(f"sb3-primitives reproduce: warning: {line}", file=sys.stderr)
+    warn("reproduce", line)
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """The ``reproduce`` sub-command (``func`` of its parser)."""
-    from sb3_primitives.cli import CLIError
     from sb3_primitives.common import progress as bars
     from sb3_primitives.experiments import report, runner
     from sb3_primitives.experiments.definitions import Protocol, get_experiment
@@ -139,10 +137,8 @@ def run_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_reproduce_cli(subparsers: Any) -> None:
+def register(subparsers: Any) -> None:
     """Add the ``reproduce`` sub-command to ``sb3-primitives``' parser."""
-    from sb3_primitives.cli import _at_least
-
     p = subparsers.add_parser(
         "reproduce",
         help="run the paper's experiments (methods x seeds, resumable, local pool or Ray) and report them",
@@ -152,16 +148,16 @@ def register_reproduce_cli(subparsers: Any) -> None:
     )
     p.add_argument("experiment", nargs="?", default=None, help="experiment to run (see --list)")
     p.add_argument("--methods", nargs="+", default=None, help="methods (default: the experiment's)")
-    p.add_argument("--seeds", nargs="+", type=_at_least(0), default=[0, 1, 2, 3, 4], help="seeds (default 0-4)")
-    p.add_argument("--budget", type=_at_least(1), default=None, help="frames per phase (default: the experiment's)")
-    p.add_argument("--eval-freq", type=_at_least(1), default=None, help="frames between evaluations (default budget/5)")
-    p.add_argument("--eval-episodes", type=_at_least(1), default=500, help="episodes per evaluation (paper: 500)")
-    p.add_argument("--eval-envs", type=_at_least(1), default=10, help="parallel evaluation envs (paper: 10)")
+    p.add_argument("--seeds", nargs="+", type=at_least(0), default=[0, 1, 2, 3, 4], help="seeds (default 0-4)")
+    p.add_argument("--budget", type=at_least(1), default=None, help="frames per phase (default: the experiment's)")
+    p.add_argument("--eval-freq", type=at_least(1), default=None, help="frames between evaluations (default budget/5)")
+    p.add_argument("--eval-episodes", type=at_least(1), default=500, help="episodes per evaluation (paper: 500)")
+    p.add_argument("--eval-envs", type=at_least(1), default=10, help="parallel evaluation envs (paper: 10)")
     p.add_argument("--deterministic", action="store_true", help="evaluate deterministically (default: as in training)")
     p.add_argument("--env-kwargs", nargs="+", default=[], metavar="KEY=VALUE", help="keyword arguments of every env")
     p.add_argument("--hyperparams", nargs="+", default=[], metavar="KEY=VALUE", help="algorithm hyperparameter overrides")
     p.add_argument("--out", default=None, help="results folder (shared storage for Ray on several machines)")
-    p.add_argument("--n-jobs", type=_at_least(1), default=1, help="local backend: parallel processes")
+    p.add_argument("--n-jobs", type=at_least(1), default=1, help="local backend: parallel processes")
     p.add_argument("--backend", choices=["local", "ray"], default="local", help="local process pool or Ray")
     p.add_argument("--address", default=None, help="Ray cluster address (ray.init(address=...))")
     p.add_argument("--report", default=None, metavar="DIR", help="only write the report of a results folder")
@@ -172,5 +168,11 @@ def register_reproduce_cli(subparsers: Any) -> None:
         help="bars on stderr: the finished runs and, with --n-jobs 1, the running one's frames and evaluations "
         "(default: when stderr is a terminal and --verbose >= 1)",
     )  # fmt: skip
-    p.add_argument("--verbose", type=_at_least(0), default=1, help="0: no progress bars")
+    p.add_argument("--verbose", type=at_least(0), default=1, help="0: no progress bars")
     p.set_defaults(func=run_reproduce)
+
+
+#: its name in ``sb3_primitives.experiments.cli`` (before 0.8)
+register_reproduce_cli = register
+
+__all__ = ["list_experiments", "register", "register_reproduce_cli", "run_reproduce"]
