@@ -1,4 +1,4 @@
-"""The ``--algo`` names: this package's (:data:`sb3_primitives.registry.ALGORITHMS`) and rl-zoo3's."""
+"""The ``--algo`` names: this package's (``sb3_primitives.registry.ALGORITHMS``, the one registry) and rl-zoo3's."""
 
 from __future__ import annotations
 
@@ -22,7 +22,7 @@ def zoo() -> types.ModuleType:
 
 
 def algorithms() -> dict[str, type[BaseAlgorithm]]:
-    """:return: every ``--algo``: :data:`sb3_primitives.registry.ALGORITHMS` and rl-zoo3's algorithms (rl-zoo3's table)."""
+    """:return: every ``--algo``: ``sb3_primitives.registry.ALGORITHMS`` and rl-zoo3's algorithms (rl-zoo3's table)."""
     return zoo().algorithms()
 
 

@@ -12,8 +12,8 @@ from typing import Any
 from sb3_primitives.analysis.usage import EVAL_FILE, USAGE_FILE
 from sb3_primitives.cli.errors import CLIError, say
 
-#: the learning-curve metrics (:data:`sb3_primitives.analysis.logs.METRICS`) and the embedding methods
-#: (:data:`sb3_primitives.analysis.plots.EMBEDDING_METHODS`), named here: their modules import matplotlib
+#: the learning-curve metrics (``sb3_primitives.analysis.logs.METRICS``) and the embedding methods
+#: (``sb3_primitives.analysis.plots.EMBEDDING_METHODS``), named here: their modules import matplotlib
 METRICS = ("success", "reward")
 EMBEDDING_METHODS = ("pca", "tsne")
 #: the command's description: the summary of :func:`~sb3_primitives.analysis.plots.plot_log_dir`'s docstring
