@@ -66,6 +66,7 @@ nitpick_ignore_regex = [
     (r"py:.*", r"[A-Za-z_]+Error|Exception|BaseException|KeyboardInterrupt|SystemExit"),
     # private mixins and TypeVars (bases and signatures): not documented
     (r"py:.*", r"sb3_primitives(\.\w+)*\.(_\w+|Self\w+|T)"),
+    (r"py:.*", r"Self\w+"),
     # Sphinx cannot parse the signature of a dataclass whose last fields default to a factory
     # (``x: dict[str, Any] = <factory>``) and splits it at its commas
     (r"py:class", r"dict\[str"),

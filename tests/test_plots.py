@@ -42,9 +42,9 @@ ENV_KWARGS = dict(max_steps=20)  # short episodes: many monitor rows in a few hu
 def figures(monkeypatch):
     """The matplotlib figures the plots save (to look at their titles, legends and artists), in order."""
     saved = []
-    save = sb3_primitives.analysis.plots._save
+    save = sb3_primitives.analysis.figures.save_figure
     monkeypatch.setattr(
-        sb3_primitives.analysis.plots, "_save", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1]
+        sb3_primitives.analysis.figures, "save_figure", lambda fig, path, dpi: (saved.append(fig), save(fig, path, dpi))[1]
     )
     return saved
 
