@@ -8,10 +8,15 @@ Reported: the mean over seeds with a 95% bootstrap CI, per method, and of the pa
 
     python benchmarks/mlsh_bandits.py --seeds 5 --jobs 2 --out benchmarks/results/mlsh_bandits   # ~20 min, 2 cores
 
-Meta-training here is one task at a time (MLSH's schedule for one group of workers). MLSH's own runs had 10 groups of
-MPI workers, each on its own task, sharing the sub-policy gradients at once; with one task at a time a sub-policy
-can stay unused (the master never picks it), so ``subpolicy_returns`` (return of each sub-policy alone, per task)
-is reported too.
+By default meta-training is one task at a time (MLSH's schedule for one group of workers); with one task at a time a
+sub-policy can stay unused (the master never picks it), so ``subpolicy_returns`` (return of each sub-policy alone,
+per task) is reported too. ``--task-groups G`` runs MLSH's concurrent task groups (``MLSHPPO(n_task_groups=G)``: the
+``--n-envs`` envs in G groups, each on its own task with its own master and a staggered schedule, the sub-policy
+gradients averaged over the groups in their joint phase) for the same total frames (``--meta-tasks`` task cycles of
+every group, each group with ``n_envs / G`` envs); the fresh master is then a one-group ``MLSHPPO`` with the
+meta-trained sub-policies.
+
+    python benchmarks/mlsh_bandits.py --seeds 5 --jobs 2 --task-groups 2 --out benchmarks/results/mlsh_bandits_groups
 
 Writes ``<out>.json`` (config, per-seed numbers, summary) and ``<out>.txt`` (the summary), and ``<out>.png`` when
 matplotlib is installed.
@@ -98,7 +103,10 @@ def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     out: dict[str, Any] = dict(seed=seed)
     start = time.time()
     env = make_vec_env(MovingBanditsEnv, n_envs=args.n_envs, seed=seed)
-    mlsh = MLSHPPO("MlpPolicy", env, warmup_time=args.warmup, train_time=args.train, seed=seed, **mlsh_kwargs(args))
+    groups = args.task_groups
+    mlsh = MLSHPPO(
+        "MlpPolicy", env, warmup_time=args.warmup, train_time=args.train, seed=seed, n_task_groups=groups, **mlsh_kwargs(args)
+    )
     curve = []  # mean training episode return at the end of each meta-training task (last 100 episodes)
     for i in range(args.meta_tasks):
         mlsh.learn(mlsh.timesteps_per_task, reset_num_timesteps=i == 0)
@@ -106,9 +114,16 @@ def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     out["meta_curve"] = curve
     # what each sub-policy does alone: return of sub-policy k on task j
     out["subpolicy_returns"] = [[evaluate(mlsh, task, 20, seed + 2000, force=k) for task in TASKS] for k in range(2)]
+    best = np.max(out["subpolicy_returns"], axis=0)
+    out["best_subpolicy_per_task"] = np.argmax(out["subpolicy_returns"], axis=0).tolist()
+    out["split"] = bool((best >= 25).all() and len(set(out["best_subpolicy_per_task"])) == len(TASKS))
     out["meta_train_s"] = time.time() - start
     out["meta_timesteps"] = mlsh.num_timesteps
     # adaptation: a fresh master per task, master-only updates (warm-up) for the budget
+    if groups > 1:  # a one-group MLSHPPO with the meta-trained sub-policies (its master is re-initialised per task)
+        meta = mlsh
+        mlsh = MLSHPPO("MlpPolicy", meta.env, warmup_time=budget_rollouts, train_time=0, seed=seed, **mlsh_kwargs(args))
+        mlsh.policy.load_state_dict(meta.policy.state_dict(), strict=False)  # (no group masters 1..G-1 there)
     mlsh.warmup_time, mlsh.train_time = budget_rollouts, 0
     mlsh_scores, flat_scores = [], []
     for task in TASKS:
@@ -152,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flat-lr", type=float, default=1e-3)
     parser.add_argument("--ent-coef", type=float, default=0.0)
     parser.add_argument("--master-random-prob", type=float, default=0.1)
+    parser.add_argument("--task-groups", type=int, default=1, help="MLSH's concurrent task groups (n_task_groups)")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run in parallel processes")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", default="benchmarks/results/mlsh_bandits")
@@ -177,11 +193,14 @@ def main(argv: list[str] | None = None) -> int:
         diff_ci95=bootstrap_ci(mlsh - flat),
         mlsh_higher_in_seeds=int((mlsh > flat).sum()),
         seeds_both_tasks_covered=int(sum((np.max(r["subpolicy_returns"], axis=0) >= 25).all() for r in results)),
+        seeds_split=int(sum(r["split"] for r in results)),
         n_seeds=len(results),
     )
     lines = [
         "MLSH vs flat PPO on Primitives-MovingBandits-v0 (fixed-task adaptation, deterministic eval return, max 50)",
-        f"meta-training: {args.meta_tasks} tasks x ({args.warmup} warm-up + {args.train} joint) rollouts x "
+        f"meta-training ({args.task_groups} task group{'s' if args.task_groups > 1 else ''} of "
+        f"{args.n_envs // args.task_groups} envs): {args.meta_tasks} tasks (per group) x "
+        f"({args.warmup} warm-up + {args.train} joint) rollouts x "
         f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget {args.adapt_budget} steps "
         f"per task; {args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI",
         f"MLSH fresh master: {summary['mlsh_mean']:.2f} [{summary['mlsh_ci95'][0]:.2f}, {summary['mlsh_ci95'][1]:.2f}]",
@@ -191,6 +210,11 @@ def main(argv: list[str] | None = None) -> int:
         "best sub-policy alone per task (task 0, task 1) per seed: "
         + "; ".join(str(np.max(r["subpolicy_returns"], axis=0).round(1).tolist()) for r in results)
         + f" (both tasks covered by a sub-policy (>= 25) in {summary['seeds_both_tasks_covered']}/{len(results)} seeds)",
+        "best sub-policy (task 0, task 1) per seed: "
+        + "; ".join(str(r["best_subpolicy_per_task"]) for r in results)
+        + f" (split between the tasks, both >= 25: {summary['seeds_split']}/{len(results)} seeds)",
+        "fresh master per seed (MLSH, flat): "
+        + "; ".join(f"({r['mlsh']:.1f}, {r['flat']:.1f})" for r in results),
     ]
     text = "\n".join(lines)
     print(text)
@@ -214,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     ax.set_xticks([0, 1], ["MLSH\n(fresh master)", "flat PPO\n(scratch)"])
     ax.legend(loc="upper right", fontsize=7)
     ax.set_ylabel(f"eval return after {args.adapt_budget} steps")
-    ax.set_title("Moving bandits, new task")
+    ax.set_title("Moving bandits, new task" + (f" ({args.task_groups} task groups)" if args.task_groups > 1 else ""))
     fig.tight_layout()
     fig.savefig(args.out + ".png", dpi=120)
     return 0

@@ -340,3 +340,118 @@ def test_usage_callback(tmp_path):
     assert len(records) == 2 and all(r["phase"] == "train" for r in records)
     assert sum(records[-1][f"usage_{k}"] for k in range(3)) == pytest.approx(1.0)
     assert 0.0 < records[-1]["decision_rate"] <= 1.0
+
+
+# --- task groups (n_task_groups = G > 1: MLSH's concurrent groups of workers) ----------------------------------------
+class _CyclingTasks:
+    """Task ``calls % 2`` for the envs ``indices``; records the calls."""
+
+    def __init__(self) -> None:
+        self.calls: list[list[int] | None] = []
+
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
+        task = len(self.calls) % 2
+        self.calls.append(indices)
+        env.env_method("set_task", task, indices=indices)
+        return task
+
+
+def _group_model(n_envs: int = 4, **kwargs: Any) -> MLSHPPO:
+    return _model(_bandits(n_envs=n_envs), n_task_groups=2, **kwargs)
+
+
+def test_task_groups_get_their_own_tasks():
+    distribution = _CyclingTasks()
+    model = _group_model(task_distribution=distribution)
+    model.learn(model.n_steps * model.n_envs)
+    assert distribution.calls == [[0, 1], [2, 3]]  # one draw per group, for the group's envs
+    assert model.group_tasks == [0, 1] and model.env.get_attr("task") == [0, 0, 1, 1]
+    assert model.rollout_buffer.env_groups.tolist() == [0, 0, 1, 1]
+    with pytest.raises(OptionError, match="n_task_groups"):
+        _model(_bandits(n_envs=3), n_task_groups=2)
+    with pytest.raises(OptionError, match="n_masters"):
+        _model(policy_kwargs=dict(n_masters=2))
+
+
+def test_task_groups_staggered_master_resets():
+    model = _group_model(warmup_time=1, train_time=1)  # cycle of 2 rollouts; offsets 0 and 1
+    resets: list[int | None] = []
+    original = model.policy.reset_master
+
+    def reset_master(group: int | None = None) -> None:
+        resets.append(group)
+        original(group)
+
+    model.policy.reset_master = reset_master  # type: ignore[method-assign]
+    rollout = model.n_steps * model.n_envs
+    model.learn(rollout)
+    assert resets == [0, 1] and model.group_iterations.tolist() == [1, 2]
+    master0, master1 = _flat(model.policy.master_parameters(0)), _flat(model.policy.master_parameters(1))
+    model.learn(rollout, reset_num_timesteps=False)  # group 1's cycle is over: only its master is re-initialised
+    assert resets == [0, 1, 1] and model.group_iterations.tolist() == [2, 1]
+    assert not th.equal(_flat(model.policy.master_parameters(0)), master0)  # trained, not reset
+    model.learn(rollout, reset_num_timesteps=False)
+    assert resets == [0, 1, 1, 0]
+    # a group's reset leaves the other master and its optimizer state alone
+    master1, state1 = _flat(model.policy.master_parameters(1)), len(model.policy.master_optimizer.state)
+    model.start_task(group=0)
+    assert th.equal(_flat(model.policy.master_parameters(1)), master1)
+    assert len(model.policy.master_optimizer.state) == state1 // 2  # group 0's parameters have no state now
+    assert all(p not in model.policy.master_optimizer.state for p in model.policy.master_parameters(0))
+
+
+def test_task_groups_subpolicy_gradient_masked_by_phase():
+    model = _group_model(warmup_time=4, train_time=1)  # offsets 0 and 2: both in warm-up for two updates
+    sub0, masters = _flat(model.policy.subpolicy_parameters()), [_flat(model.policy.master_parameters(g)) for g in (0, 1)]
+    rollout = model.n_steps * model.n_envs
+    model.learn(2 * rollout)
+    assert th.equal(_flat(model.policy.subpolicy_parameters()), sub0)
+    assert all(not th.equal(_flat(model.policy.master_parameters(g)), masters[g]) for g in (0, 1))
+    assert model.joint_groups().tolist() == [1] and not model.in_warmup
+    seen: list[th.Tensor] = []
+    original = model.rollout_buffer.get
+
+    def get(*args: Any, **kwargs: Any) -> Any:
+        for data in original(*args, **kwargs):
+            seen.append(data.groups)
+            yield data
+
+    model.rollout_buffer.get = get  # type: ignore[method-assign]
+    model.learn(rollout, reset_num_timesteps=False)  # group 1's joint update: only its steps train the sub-policies
+    assert not th.equal(_flat(model.policy.subpolicy_parameters()), sub0)
+    assert seen and all((g == 1).all() for g in seen) and sum(len(g) for g in seen) * 2 == rollout * model.n_epochs
+
+
+def test_task_group_weights():
+    from sb3_primitives.mlsh.groups import group_mean_weights, group_offsets, subpolicy_group_weights
+
+    chosen, groups = th.tensor([0, 0, 1, 0, 1, 1]), th.tensor([0, 0, 0, 1, 1, 1])
+    weights = subpolicy_group_weights(chosen, groups, 2, 2)
+    # sub-policy 0: group 0's mean (2 samples) and group 1's (1) averaged; sub-policy 1: group 0 (1), group 1 (2)
+    assert weights.tolist() == [0.25, 0.25, 0.5, 0.5, 0.25, 0.25]
+    assert group_mean_weights(groups[2:], 2).tolist() == pytest.approx([1.0, 1 / 3, 1 / 3, 1 / 3])
+    assert group_offsets(4, 3, 3).tolist() == [0, 1, 3, 4]
+
+
+def test_task_groups_save_load(tmp_path):
+    model = _group_model()
+    model.learn_tasks(1)
+    obs = model.env.reset()
+    path = tmp_path / "mlsh_groups.zip"
+    model.save(path)
+    loaded = MLSHPPO.load(path, env=_bandits(n_envs=4))
+    assert loaded.n_task_groups == 2 and loaded.policy.n_masters == 2
+    assert loaded.group_iterations.tolist() == model.group_iterations.tolist() and loaded.group_tasks == model.group_tasks
+    for a, b in zip(model.policy.state_dict().values(), loaded.policy.state_dict().values(), strict=True):
+        assert th.equal(a, b)
+    for group in (0, 1, np.array([0, 1, 1, 0])):
+        np.testing.assert_array_equal(
+            model.predict(obs, deterministic=True, task_group=group)[0],
+            loaded.predict(obs, deterministic=True, task_group=group)[0],
+        )
+    logits, _ = loaded.policy.master_forward(obs_tensor := th.as_tensor(obs), th.tensor([1, 0, 1, 0]))
+    assert th.allclose(logits[0], loaded.policy._one_master(obs_tensor, 1)[0][0])
+    loaded.learn_tasks(1, reset_num_timesteps=False)  # both optimizers (G master parameter groups) restored
+    single = MLSHPPO.load(path)  # no env: predict uses group 0's master
+    expected = model.predict(obs[:1], deterministic=True)[0]
+    np.testing.assert_array_equal(single.predict(obs[:1], deterministic=True)[0], expected)

@@ -11,6 +11,10 @@ Sub-policy advantages: SB3's GAE over the per-step rewards with ``V_chosen`` (as
 segment, across sub-policy switches). Master advantages: GAE over the decisions, with the reward of a decision the
 sum of the rewards until the next decision or the episode's end (MLSH's ``add_advantage_macro``); a rollout starts
 with a decision in every env (``MLSHPPO`` forces it), so every step's reward belongs to a decision of the rollout.
+
+With ``n_task_groups = G > 1`` env ``i`` belongs to group ``i // (n_envs / G)``: advantages are normalised per group
+(per group and sub-policy for the sub-policies, as each MLSH worker does on its own rollout), the minibatches carry
+each sample's group and :meth:`MLSHRolloutBuffer.get` can keep only some groups' steps.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ class MLSHRolloutBufferSamples(NamedTuple):
     advantages: th.Tensor
     returns: th.Tensor
     chosen: th.Tensor
+    groups: th.Tensor | None = None  # task group of each sample (None: one group)
 
 
 class MasterRolloutBufferSamples(NamedTuple):
@@ -48,6 +53,7 @@ class MasterRolloutBufferSamples(NamedTuple):
     old_log_prob: th.Tensor
     advantages: th.Tensor
     returns: th.Tensor
+    groups: th.Tensor | None = None  # task group of each sample (None: one group)
 
 
 def _normalize(advantages: np.ndarray, groups: np.ndarray | None = None, n_groups: int = 1) -> np.ndarray:
@@ -76,6 +82,7 @@ class MLSHRolloutBuffer(RolloutBuffer):
     :param n_subpolicies: K
     :param master_gamma: Discount per master decision (MLSH: 0.99)
     :param master_gae_lambda: GAE lambda of the master (MLSH: 0.98)
+    :param n_task_groups: G, groups of ``n_envs / G`` consecutive envs (see the module docstring)
     """
 
     chosen: np.ndarray
@@ -98,8 +105,13 @@ class MLSHRolloutBuffer(RolloutBuffer):
         n_subpolicies: int = 2,
         master_gamma: float = 0.99,
         master_gae_lambda: float = 0.98,
+        n_task_groups: int = 1,
     ) -> None:
         self.n_subpolicies = check_int("n_subpolicies", n_subpolicies, minimum=1)
+        self.n_task_groups = check_int("n_task_groups", n_task_groups, minimum=1)
+        if n_envs % self.n_task_groups != 0:
+            raise ValueError(f"n_envs={n_envs} must be a multiple of n_task_groups={n_task_groups}")
+        self.env_groups = np.arange(n_envs) // (n_envs // self.n_task_groups)
         self.master_gamma = master_gamma
         self.master_gae_lambda = master_gae_lambda
         super().__init__(buffer_size, observation_space, action_space, device, gae_lambda, gamma, n_envs)
@@ -190,7 +202,15 @@ class MLSHRolloutBuffer(RolloutBuffer):
             self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
         chosen, decisions = self.chosen.reshape(-1), self.decisions.reshape(-1)
         self._decision_indices = np.flatnonzero(decisions)
-        if normalize_advantage:
+        self._groups = np.repeat(self.env_groups, self.buffer_size)  # swap_and_flatten's order: env-major
+        g, k = self.n_task_groups, self.n_subpolicies
+        if normalize_advantage and g > 1:  # per group (and sub-policy): each MLSH worker normalises its own rollout
+            self._sub_advantages = _normalize(self.advantages.reshape(-1), self._groups * k + chosen, g * k)
+            master = self.master_advantages.reshape(-1).copy()
+            decisions = self._decision_indices
+            master[decisions] = _normalize(master[decisions], self._groups[decisions], g)
+            self._master_advantages = master
+        elif normalize_advantage:
             self._sub_advantages = _normalize(self.advantages.reshape(-1), chosen, self.n_subpolicies)
             master = self.master_advantages.reshape(-1).copy()
             master[self._decision_indices] = _normalize(master[self._decision_indices])
@@ -201,18 +221,23 @@ class MLSHRolloutBuffer(RolloutBuffer):
         self.generator_ready = True
 
     def get(  # type: ignore[override]
-        self, batch_size: int | None = None, normalize_advantage: bool = True
+        self, batch_size: int | None = None, normalize_advantage: bool = True, groups: np.ndarray | None = None
     ) -> Generator[MLSHRolloutBufferSamples, None, None]:
         """
         Sub-policy minibatches over every step (SB3's ``get`` order: one permutation, consecutive slices).
 
-        :param batch_size: Minibatch size (None: the whole rollout)
+        :param batch_size: Minibatch size (None: all the steps used)
         :param normalize_advantage: Normalise the advantages per sub-policy over the rollout (MLSH)
+        :param groups: Only the steps of these task groups (None: every step)
         """
         assert self.full, ""
         self._flatten(normalize_advantage)
-        total = self.buffer_size * self.n_envs
-        indices = np.random.permutation(total)
+        if groups is None:
+            total = self.buffer_size * self.n_envs
+            indices = np.random.permutation(total)
+        else:
+            indices = np.random.permutation(np.flatnonzero(np.isin(self._groups, groups)))
+            total = len(indices)
         batch_size = total if batch_size is None else batch_size
         for start in range(0, total, batch_size):
             idx = indices[start : start + batch_size]
@@ -224,7 +249,7 @@ class MLSHRolloutBuffer(RolloutBuffer):
                 self._sub_advantages[idx],
                 self.returns[idx].flatten(),
             )
-            yield self._samples(data, self.chosen[idx])
+            yield self._samples(data, self.chosen[idx], None if self.n_task_groups == 1 else self._groups[idx])
 
     def get_master(
         self, batch_size: int | None = None, normalize_advantage: bool = True
@@ -248,6 +273,7 @@ class MLSHRolloutBuffer(RolloutBuffer):
                 self.to_torch(self.master_log_probs[idx].flatten()),
                 self.to_torch(self._master_advantages[idx]),
                 self.to_torch(self.master_returns[idx].flatten()),
+                None if self.n_task_groups == 1 else self.to_torch(self._groups[idx]).long(),
             )
 
     def _get_samples(self, batch_inds: np.ndarray, env: VecNormalize | None = None) -> MLSHRolloutBufferSamples:  # type: ignore[override]
@@ -261,10 +287,19 @@ class MLSHRolloutBuffer(RolloutBuffer):
         )
         return self._samples(data, self.chosen[batch_inds])
 
-    def _samples(self, data: tuple[np.ndarray, ...], chosen: np.ndarray) -> MLSHRolloutBufferSamples:
+    def _samples(
+        self, data: tuple[np.ndarray, ...], chosen: np.ndarray, groups: np.ndarray | None = None
+    ) -> MLSHRolloutBufferSamples:
         obs, actions, values, log_probs, advantages, returns = (self.to_torch(d) for d in data)
         return MLSHRolloutBufferSamples(
-            obs, actions, values, log_probs, advantages, returns, self.to_torch(chosen.flatten()).long()
+            obs,
+            actions,
+            values,
+            log_probs,
+            advantages,
+            returns,
+            self.to_torch(chosen.flatten()).long(),
+            None if groups is None else self.to_torch(groups).long(),
         )
 
 

@@ -20,16 +20,16 @@ What MLSH does and this keeps: separate optimizers and learning rates (MLSH: mas
 advantages normalised per sub-policy over the rollout, each sub-policy's loss a mean over its own samples (MLSH
 splits the rollout by sub-policy, ``split_segments``). Per sub-policy gradient clipping (``max_grad_norm`` on each
 sub-policy's own gradient), SB3's value-loss coefficient, optional value clipping and ``target_kl`` are SB3's.
-MPI workers sharing a task are replaced by SB3's ``n_envs`` parallel envs. Not reproduced: MLSH's concurrent task
-groups (10 groups of workers, each on its own task with its own master and a staggered schedule, averaging the
-sub-policy gradients at once: here one task at a time, so a sub-policy the master never picks can stay unused,
-benchmarks/mlsh_bandits.py) and its observation running-mean filter (use ``VecNormalize``).
+MPI workers are replaced by SB3's ``n_envs`` parallel envs: by default all on one task at a time (a sub-policy the
+master never picks can then stay unused, benchmarks/mlsh_bandits.py); ``n_task_groups=G`` splits them into MLSH's
+concurrent task groups, each with its own task, master and staggered schedule, the sub-policy gradients averaged over
+the groups in their joint phase (:mod:`sb3_primitives.mlsh.groups`). Not reproduced: MLSH's observation running-mean
+filter (use ``VecNormalize``).
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -56,8 +56,15 @@ from sb3_primitives.common.files import atomic_save
 from sb3_primitives.common.losses import ppo_surrogate
 from sb3_primitives.common.on_policy_algorithm import HookedOnPolicyAlgorithm, RolloutStep
 from sb3_primitives.mlsh.buffers import MasterRolloutBufferSamples, MLSHRolloutBuffer, subpolicy_usage_statistics
+from sb3_primitives.mlsh.groups import (
+    TaskSchedule,
+    check_task_groups,
+    clip_per_master,
+    group_mean_weights,
+    subpolicy_group_weights,
+)
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState
-from sb3_primitives.mlsh.tasks import TaskDistribution, UniformTasks, env_num_tasks, keep_env_tasks
+from sb3_primitives.mlsh.tasks import TaskDistribution
 
 SelfMLSHPPO = TypeVar("SelfMLSHPPO", bound="MLSHPPO")
 
@@ -81,7 +88,7 @@ def _clip_per_subpolicy(params: list[th.nn.Parameter], n: int, max_norm: float) 
     return norms
 
 
-class MLSHPPO(HookedOnPolicyAlgorithm):
+class MLSHPPO(TaskSchedule, HookedOnPolicyAlgorithm):
     """
     Meta-Learning Shared Hierarchies (Frans et al. 2018) with PPO for the master and the sub-policies.
 
@@ -111,6 +118,9 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
     :param task_distribution: ``(env, rng) -> task`` called at each new task (:mod:`sb3_primitives.mlsh.tasks`);
         None: :class:`~sb3_primitives.mlsh.tasks.UniformTasks` when the env has a task interface, else the env keeps
         its own tasks (the master is still re-initialised every ``warmup_time + train_time`` rollouts)
+    :param n_task_groups: G, MLSH's concurrent task groups (:mod:`sb3_primitives.mlsh.groups`): the ``n_envs`` envs
+        (a multiple of G) in G groups, each with its own task, master and staggered schedule; 1: one task at a time.
+        ``predict`` uses group 0's master unless given ``task_group``
     :param target_kl: Stop an update's epochs when the sub-policies' approximate KL exceeds 1.5 x this (None: never)
     :param stats_window_size: Episodes averaged in the rollout logs
     :param tensorboard_log: TensorBoard folder, or None
@@ -151,6 +161,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         train_time: int = 1,
         master_random_prob: float = 0.1,
         task_distribution: TaskDistribution | None = None,
+        n_task_groups: int = 1,
         target_kl: float | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -214,6 +225,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         if task_distribution is not None and not callable(task_distribution):
             raise OptionError(f"task_distribution must be None or a callable (env, rng) -> task, got {task_distribution!r}")
         self.task_distribution = task_distribution
+        self.n_task_groups = check_task_groups(n_task_groups, None if self.env is None else self.n_envs)
         self.target_kl = check_optional(check_float, "target_kl", target_kl, minimum=0.0, min_inclusive=False)
         if self.n_steps % self.macro_duration != 0:
             warnings.warn(
@@ -227,7 +239,10 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         self.task_index = -1
         self.current_task: Any = None
         self._task_iteration: int | None = None  # None: start a task at the next rollout
+        self.group_tasks: list[Any] = [None] * self.n_task_groups  # with task groups (G > 1)
+        self.group_iterations: np.ndarray | None = None
         self._last_chosen: np.ndarray | None = None
+        self._env_groups: th.Tensor | None = None  # the task group of each env during a rollout (None: one group)
         self.last_ratio_deviation: dict[str, float] = {}
         if _init_setup_model:
             self._setup_model()
@@ -242,14 +257,17 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         self.set_random_seed(self.seed)
         self._task_rng = np.random.default_rng(self.seed)
         self.policy_kwargs = dict(self.policy_kwargs)
-        if "macro_duration" in self.policy_kwargs:
-            raise OptionError("macro_duration is an MLSHPPO argument, not a policy_kwargs entry")
+        for name in ("macro_duration", "n_masters"):
+            if name in self.policy_kwargs:
+                raise OptionError(f"{name} is set by MLSHPPO (macro_duration, n_task_groups), not a policy_kwargs entry")
+        check_task_groups(self.n_task_groups, self.n_envs)
         self.policy = self.policy_class(  # type: ignore[assignment]
             self.observation_space,
             self.action_space,
             self.lr_schedule,
             master_lr_schedule=self.master_lr_schedule,
             macro_duration=self.macro_duration,
+            n_masters=self.n_task_groups,
             **self.policy_kwargs,
         )
         if not isinstance(self.policy, MLSHPolicy):
@@ -266,6 +284,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
             n_subpolicies=self.policy.n_subpolicies,
             master_gamma=self.master_gamma,
             master_gae_lambda=self.master_gae_lambda,
+            n_task_groups=self.n_task_groups,
         )
         self.clip_range = FloatSchedule(self.clip_range)
         if self.clip_range_vf is not None:
@@ -274,56 +293,22 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", "policy.master_optimizer", "policy.sub_optimizer"], []
 
-    @property
-    def timesteps_per_task(self) -> int:
-        """Environment steps per task: ``(warmup_time + train_time) * n_steps * n_envs``."""
-        return (self.warmup_time + self.train_time) * self.n_steps * self.n_envs
-
-    @property
-    def in_warmup(self) -> bool:
-        """Whether the next update trains the master only."""
-        return self._task_iteration is None or self._task_iteration < self.warmup_time
-
-    # --- tasks -----------------------------------------------------------------------------------------------------
-    def _resolve_task_distribution(self, env: VecEnv) -> Callable[[VecEnv, np.random.Generator], Any]:
-        if self.task_distribution is not None:
-            return self.task_distribution
-        return UniformTasks() if env_num_tasks(env) is not None else keep_env_tasks
-
-    def start_task(self, env: VecEnv | None = None) -> Any:
-        """
-        Begin a new task: draw it (task distribution), reset the envs, re-initialise the master; the next
-        ``warmup_time`` updates train the master only.
-
-        :param env: The training env (default ``self.env``)
-        :return: The task
-        """
-        env = self.env if env is None else env
-        if env is None:
-            raise OptionError("start_task needs an env: set one with set_env(env)")
-        self.current_task = self._resolve_task_distribution(env)(env, self._task_rng)
-        self._last_obs = env.reset()  # type: ignore[assignment]
-        self._last_episode_starts = np.ones((env.num_envs,), dtype=bool)
-        self.policy.reset_master()
-        self.task_index += 1
-        self._task_iteration = 0
-        if self.verbose >= 2:
-            print(f"MLSH task {self.task_index}: {self.current_task!r}")
-        return self.current_task
-
     # --- the rollout's hooks (HookedOnPolicyAlgorithm.collect_rollouts), with the master's fields ------------------
     _who = "MLSHPPO"
 
     def _start_rollout(self, env: VecEnv, rollout_buffer: RolloutBuffer) -> tuple[th.Tensor, th.Tensor]:
         """
-        Start a new task first when the current one has had its ``warmup_time + train_time`` updates. Every env
-        starts the rollout with a master decision.
+        Start a new task first when the current one has had its ``warmup_time + train_time`` updates (with task
+        groups: for each group whose cycle is over). Every env starts the rollout with a master decision.
 
         :return: the acting sub-policies and the steps they still act (0: a decision in every env now)
         """
         assert isinstance(rollout_buffer, MLSHRolloutBuffer), "MLSHPPO needs an MLSHRolloutBuffer"
-        if self._task_iteration is None or self._task_iteration >= self.warmup_time + self.train_time:
-            self.start_task(env)
+        self._start_due_tasks(env)
+        self._env_groups = None  # the task group of each env (None: one group, master 0)
+        if self.n_task_groups > 1:
+            check_task_groups(self.n_task_groups, env.num_envs)
+            self._env_groups = th.as_tensor(self.rollout_buffer.env_groups, device=self.device)
         self.policy.macro_duration = self.macro_duration
         chosen = th.as_tensor(
             self._last_chosen if self._last_chosen is not None else np.zeros(env.num_envs, dtype=np.int64), device=self.device
@@ -333,7 +318,8 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
     def _rollout_step(self, obs_tensor: Any, carry: tuple[th.Tensor, th.Tensor]) -> RolloutStep:
         chosen, remaining = carry
         starts = th.as_tensor(self._last_episode_starts, device=self.device)
-        out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob)
+        groups = self._env_groups
+        out = self.policy.step(obs_tensor, chosen, remaining, starts, random_prob=self.master_random_prob, groups=groups)
         actions = out.actions
         if isinstance(self.action_space, spaces.Box):
             # the Gaussian is over the flattened action: the env gets its shape (a 2-D Box), the buffer flattens it
@@ -346,7 +332,8 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
     def _terminal_values(self, terminal_obs: Any, idx: int, step: RolloutStep) -> tuple[th.Tensor, th.Tensor]:
         # timeouts: each level bootstraps with its own value of the terminal observation (SB3 issue #633)
         terminal_value = self.policy.subpolicy_values(terminal_obs, step.extras.chosen[idx : idx + 1])[0]
-        return terminal_value, self.policy.master_values(terminal_obs)[0]
+        groups = None if self._env_groups is None else self._env_groups[idx : idx + 1]
+        return terminal_value, self.policy.master_values(terminal_obs, groups)[0]
 
     def _bootstrap_timeout(self, rewards: np.ndarray, idx: int, terminal_values: Any, step_rewards: Any) -> None:
         terminal_value, terminal_master_value = terminal_values
@@ -358,10 +345,10 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
     ) -> None:
         out = step.extras
         rollout_buffer.add(
-            self._last_obs,  # type: ignore[arg-type]
+            self._last_obs,
             actions,
             rewards,
-            self._last_episode_starts,  # type: ignore[arg-type]
+            self._last_episode_starts,
             out.values,
             out.log_prob,
             chosen=out.chosen,
@@ -373,7 +360,8 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
 
     def _last_values(self, new_obs: Any, dones: np.ndarray, carry: tuple[th.Tensor, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
         new_obs_tensor = obs_as_tensor(new_obs, self.device)
-        return self.policy.subpolicy_values(new_obs_tensor, carry[0]), self.policy.master_values(new_obs_tensor)
+        master_values = self.policy.master_values(new_obs_tensor, self._env_groups)
+        return self.policy.subpolicy_values(new_obs_tensor, carry[0]), master_values
 
     def _compute_returns(  # type: ignore[override]
         self, rollout_buffer: MLSHRolloutBuffer, values: Any, dones: np.ndarray, carry: tuple[th.Tensor, th.Tensor]
@@ -402,25 +390,35 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         entropy_losses, pg_losses, value_losses, clip_fractions = [], [], [], []
         max_deviation = 0.0
 
+        n_groups = self.n_task_groups
+
         def batches() -> Any:
-            if master:
-                return self.rollout_buffer.get_master(self.master_batch_size, self.normalize_advantage)
+            if master:  # master_batch_size per master
+                return self.rollout_buffer.get_master(self.master_batch_size * n_groups, self.normalize_advantage)
+            if n_groups > 1:  # the steps of the groups in their joint phase
+                return self.rollout_buffer.get(self.batch_size, self.normalize_advantage, groups=self.joint_groups())
             return self.rollout_buffer.get(self.batch_size, self.normalize_advantage)
 
         def minibatch_loss(data: Any) -> tuple[th.Tensor, th.Tensor]:
             nonlocal max_deviation
             entropy: th.Tensor | None
             if isinstance(data, MasterRolloutBufferSamples):
-                values, log_prob, entropy = self.policy.evaluate_master(data.observations, data.chosen)
-                weights = th.full_like(log_prob, 1.0 / len(log_prob))
+                values, log_prob, entropy = self.policy.evaluate_master(data.observations, data.chosen, data.groups)
+                if data.groups is None:
+                    weights = th.full_like(log_prob, 1.0 / len(log_prob))
+                else:  # the sum of each master's mean over its own decisions
+                    weights = group_mean_weights(data.groups, n_groups, log_prob.dtype)
             else:
                 actions = data.actions
                 if isinstance(self.action_space, spaces.Discrete):
                     actions = actions.long().flatten()
                 values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions, data.chosen)
                 # each sub-policy's loss is a mean over its own samples (MLSH's split_segments)
-                counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
-                weights = 1.0 / counts[data.chosen]
+                if data.groups is None:
+                    counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
+                    weights = 1.0 / counts[data.chosen]
+                else:  # ... averaged over the joint-phase groups (MLSH averages the workers' gradients)
+                    weights = subpolicy_group_weights(data.chosen, data.groups, k, n_groups, log_prob.dtype)
             advantages = data.advantages
 
             policy_loss, ratio = ppo_surrogate(
@@ -447,7 +445,9 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
             return loss, log_prob
 
         def clip_gradients() -> None:
-            if master:
+            if master and n_groups > 1:
+                clip_per_master(self.policy, self.max_grad_norm)
+            elif master:
                 th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
             else:
                 _clip_per_subpolicy(params, k, self.max_grad_norm)
@@ -467,7 +467,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         )
 
     def train(self) -> None:
-        """One update: the master always; the sub-policies too once the task's warm-up is over (MLSH)."""
+        """One update: the master(s) always; the sub-policies too once the task's (a group's) warm-up is over (MLSH)."""
         self.policy.set_training_mode(True)
         warmup = self.in_warmup
         self._update_learning_rate(self.policy.sub_optimizer)
@@ -495,8 +495,9 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
                 explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten()),
             )
         self._n_updates += self.n_epochs
-        assert self._task_iteration is not None
-        self._task_iteration += 1
+        if self.n_task_groups > 1:
+            self.logger.record("mlsh/joint_groups", len(self.joint_groups()))
+        self._advance_schedule()
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
         self.logger.record("train/clip_range", self.clip_range(self._current_progress_remaining))
         self.logger.record("mlsh/task_index", self.task_index)
@@ -514,7 +515,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         progress_bar: bool = False,
     ) -> tuple[int, BaseCallback]:
         if reset_num_timesteps:
-            self._task_iteration = None  # a new task at the first rollout
+            self._task_iteration = self.group_iterations = None  # a new task (per group) at the first rollout
         return super()._setup_learn(total_timesteps, callback, reset_num_timesteps, tb_log_name, progress_bar)
 
     def learn(
@@ -555,6 +556,7 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         state: MLSHState | None = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
+        task_group: int | np.ndarray | None = None,
     ) -> tuple[np.ndarray, MLSHState]:
         """
         Actions, holding each env's sub-policy for ``macro_duration`` steps.
@@ -563,9 +565,18 @@ class MLSHPPO(HookedOnPolicyAlgorithm):
         :param state: ``(chosen, remaining)`` per env from the previous call, or None (every env chooses now)
         :param episode_start: Whether each env starts an episode (forces a choice)
         :param deterministic: Mode of both levels
+        :param task_group: Whose master chooses (with task groups): one group for all envs, or one per env; None:
+            group 0's (a fresh process or a single env has no group of its own)
         :return: The actions and the next state
         """
-        return self.policy.predict(observation, state, episode_start, deterministic, macro_duration=self.macro_duration)  # type: ignore[arg-type]
+        return self.policy.predict(
+            observation,  # type: ignore[arg-type]
+            state,
+            episode_start,
+            deterministic,
+            macro_duration=self.macro_duration,
+            task_group=task_group,
+        )
 
 
 def is_mlsh_model(model: BaseAlgorithm) -> bool:

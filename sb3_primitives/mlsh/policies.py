@@ -10,12 +10,15 @@
   forces a new choice. The per-env state ``(chosen, remaining)`` is what :meth:`MLSHPolicy.predict` carries (like
   sb3-contrib's recurrent ``predict``): ``remaining`` is the number of steps the current sub-policy still acts before
   the next choice (0: choose at the next step).
+- **Task groups** (``n_masters`` = MLSHPPO's ``n_task_groups``): G masters, one per group of envs; master 0 keeps
+  the attributes above, masters 1..G-1 are in ``group_masters``; ``groups`` (``(B,)`` group per sample) picks the
+  master of each sample, None: master 0.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 import torch as th
@@ -84,7 +87,10 @@ class MLSHPolicy(BasePolicy):
     :param normalize_images: Divide image observations by 255
     :param optimizer_class: Optimizer of both levels (one instance each)
     :param optimizer_kwargs: Its keyword arguments
+    :param n_masters: G, the masters (one per task group; ``MLSHPPO`` passes its ``n_task_groups``)
     """
+
+    master_optimizer: th.optim.Optimizer
 
     def __init__(
         self,
@@ -105,6 +111,7 @@ class MLSHPolicy(BasePolicy):
         normalize_images: bool = True,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
+        n_masters: int = 1,
     ) -> None:
         if isinstance(observation_space, spaces.Dict):
             raise OptionError("MLSHPolicy supports Box, Discrete, MultiDiscrete and MultiBinary observations, not Dict")
@@ -126,6 +133,7 @@ class MLSHPolicy(BasePolicy):
         )
         self.n_subpolicies = check_int("n_subpolicies", n_subpolicies, minimum=1)
         self.macro_duration = check_int("macro_duration", macro_duration, minimum=1)
+        self.n_masters = check_int("n_masters", n_masters, minimum=1)
         self.net_arch = [32, 32] if net_arch is None else net_arch
         self.master_net_arch = [32, 32] if master_net_arch is None else master_net_arch
         self._sub_arch = _arch("net_arch", self.net_arch)
@@ -146,6 +154,7 @@ class MLSHPolicy(BasePolicy):
             dict(
                 n_subpolicies=self.n_subpolicies,
                 macro_duration=self.macro_duration,
+                n_masters=self.n_masters,
                 net_arch=self.net_arch,
                 master_net_arch=self.master_net_arch,
                 activation_fn=self.activation_fn,
@@ -190,6 +199,12 @@ class MLSHPolicy(BasePolicy):
         )
         self.master_action = nn.Linear(self.master_net.latent_dim_pi, k)
         self.master_value = nn.Linear(self.master_net.latent_dim_vf, 1)
+        self.group_masters = nn.ModuleList()  # masters 1..G-1 (empty with one task group)
+        for _ in range(self.n_masters - 1):
+            extractor = make_extractor()
+            net = MlpExtractor(extractor.features_dim, dict(pi=master_pi, vf=master_vf), self.activation_fn, self.device)
+            action, value = nn.Linear(net.latent_dim_pi, k), nn.Linear(net.latent_dim_vf, 1)
+            self.group_masters.append(nn.ModuleDict(dict(extractor=extractor, net=net, action=action, value=value)))
         if self.ortho_init:
             self.sub_extractor.reset_parameters(np.sqrt(2))
             self.sub_pi.reset_parameters(np.sqrt(2))
@@ -207,41 +222,69 @@ class MLSHPolicy(BasePolicy):
         params = [p for m in modules for p in m.parameters()]
         return params + ([self.sub_log_std] if self.gaussian else [])
 
-    def master_parameters(self) -> list[nn.Parameter]:
-        """:return: Every master parameter."""
-        modules = (self.master_extractor, self.master_net, self.master_action, self.master_value)
-        return [p for m in modules for p in m.parameters()]
+    def master_modules(self, group: int = 0) -> tuple[nn.Module, MlpExtractor, nn.Linear, nn.Linear]:
+        """:return: Master ``group``'s features extractor, MLP, action and value layers."""
+        if group == 0:
+            return self.master_extractor, self.master_net, self.master_action, self.master_value
+        m = cast(nn.ModuleDict, self.group_masters[group - 1])
+        return m["extractor"], m["net"], m["action"], m["value"]  # type: ignore[return-value]
 
-    def reset_master(self) -> None:
-        """Re-initialise the master (networks and optimizer state): MLSH's ``policy.reset()`` at each new task."""
-        gains = {
-            self.master_extractor: np.sqrt(2),
-            self.master_net: np.sqrt(2),
-            self.master_action: 0.01,
-            self.master_value: 1.0,
-        }
-        for module, gain in gains.items():
-            for layer in module.modules():  # PyTorch's default initialisation of every layer
-                reset = getattr(layer, "reset_parameters", None)
-                if callable(reset):
-                    reset()
-            if self.ortho_init:
-                module.apply(partial(self.init_weights, gain=gain))
+    def master_parameters(self, group: int | None = None) -> list[nn.Parameter]:
+        """:return: Every master parameter (of master ``group`` only, if given)."""
+        groups = range(self.n_masters) if group is None else [group]
+        return [p for g in groups for m in self.master_modules(g) for p in m.parameters()]
+
+    def reset_master(self, group: int | None = None) -> None:
+        """
+        Re-initialise the master (networks and optimizer state): MLSH's ``policy.reset()`` at each new task.
+
+        :param group: Only this task group's master (its parameters' optimizer state is dropped); None: all
+        """
+        for g in range(self.n_masters) if group is None else [group]:
+            extractor, net, action, value = self.master_modules(g)
+            gains = {extractor: np.sqrt(2), net: np.sqrt(2), action: 0.01, value: 1.0}
+            for module, gain in gains.items():
+                for layer in module.modules():  # PyTorch's default initialisation of every layer
+                    reset = getattr(layer, "reset_parameters", None)
+                    if callable(reset):
+                        reset()
+                if self.ortho_init:
+                    module.apply(partial(self.init_weights, gain=gain))
+        if group is not None:
+            for p in self.master_parameters(group):
+                self.master_optimizer.state.pop(p, None)
+            return
+        params: Any = self.master_parameters()
+        if self.n_masters > 1:  # one parameter group per master
+            params = [dict(params=self.master_parameters(g)) for g in range(self.n_masters)]
         self.master_optimizer = self.optimizer_class(
-            self.master_parameters(),
+            params,
             lr=self._master_lr_schedule(1),
             **self.optimizer_kwargs,  # type: ignore[call-arg]
         )
 
     # --- forward pieces --------------------------------------------------------------------------------------------
-    def master_forward(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+    def master_forward(self, obs: PyTorchObs, groups: th.Tensor | None = None) -> tuple[th.Tensor, th.Tensor]:
         """
         :param obs: Observation batch (not preprocessed)
+        :param groups: Task group of each observation ``(B,)`` (its master acts); None: master 0
         :return: Master logits ``(B, K)`` and values ``(B,)``
         """
-        features = self.extract_features(obs, self.master_extractor)
-        latent_pi, latent_vf = self.master_net(features)
-        return self.master_action(latent_pi), self.master_value(latent_vf)[:, 0]
+        if groups is None or self.n_masters == 1:
+            return self._one_master(obs, 0)
+        assert isinstance(obs, th.Tensor)
+        indices = [th.nonzero(groups == g).flatten() for g in range(self.n_masters)]
+        parts = [self._one_master(obs[idx], g) for g, idx in enumerate(indices) if len(idx) > 0]
+        inverse = th.argsort(th.cat(indices))  # back to the batch's order
+        return th.cat([p[0] for p in parts])[inverse], th.cat([p[1] for p in parts])[inverse]
+
+    def _one_master(self, obs: PyTorchObs, group: int) -> tuple[th.Tensor, th.Tensor]:
+        extractor, net, action, value = self.master_modules(group)
+        latent_pi, latent_vf = net(self.extract_features(obs, extractor))  # type: ignore[arg-type]
+        return action(latent_pi), value(latent_vf)[:, 0]
+
+    def _masters(self, obs: PyTorchObs, groups: th.Tensor | None) -> tuple[th.Tensor, th.Tensor]:
+        return self.master_forward(obs) if groups is None else self.master_forward(obs, groups)
 
     def subpolicy_forward(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """
@@ -270,17 +313,20 @@ class MLSHPolicy(BasePolicy):
         _, values = self.subpolicy_forward(obs)
         return values[chosen, th.arange(values.shape[1], device=values.device)]
 
-    def master_values(self, obs: PyTorchObs) -> th.Tensor:
-        """:return: ``V_master(s)``, ``(B,)``."""
-        return self.master_forward(obs)[1]
+    def master_values(self, obs: PyTorchObs, groups: th.Tensor | None = None) -> th.Tensor:
+        """:return: ``V_master(s)``, ``(B,)`` (each observation's group's master; None: master 0)."""
+        return self._masters(obs, groups)[1]
 
-    def evaluate_master(self, obs: PyTorchObs, chosen: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def evaluate_master(
+        self, obs: PyTorchObs, chosen: th.Tensor, groups: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         """
         :param obs: Decision observations
         :param chosen: The sub-policies chosen there ``(B,)``
+        :param groups: Task group of each ``(B,)``; None: master 0
         :return: Master values, log-probabilities of ``chosen`` and entropies, each ``(B,)``
         """
-        logits, values = self.master_forward(obs)
+        logits, values = self._masters(obs, groups)
         dist = self.master_dist.proba_distribution(logits)
         return values, dist.log_prob(chosen), dist.entropy()
 
@@ -310,6 +356,7 @@ class MLSHPolicy(BasePolicy):
         macro_duration: int | None = None,
         deterministic: bool = False,
         random_prob: float = 0.0,
+        groups: th.Tensor | None = None,
     ) -> MLSHStep:
         """
         One step for a batch of envs: the master chooses where ``remaining == 0`` or an episode starts, then the
@@ -322,11 +369,12 @@ class MLSHPolicy(BasePolicy):
         :param macro_duration: N, the steps a chosen sub-policy acts (None: ``self.macro_duration``)
         :param deterministic: Mode of both levels (else samples)
         :param random_prob: Probability of a uniformly random choice at a decision (MLSH's 0.1 during training)
+        :param groups: Task group of each env ``(B,)`` (its master chooses); None: master 0
         :return: An :class:`MLSHStep`
         """
         duration = self.macro_duration if macro_duration is None else macro_duration
         decided = (remaining <= 0) | episode_start.bool()
-        logits, master_values = self.master_forward(obs)
+        logits, master_values = self._masters(obs, groups)
         master = self.master_dist.proba_distribution(logits)
         new_choice = master.get_actions(deterministic=deterministic)
         if random_prob > 0.0:
@@ -363,6 +411,7 @@ class MLSHPolicy(BasePolicy):
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
         macro_duration: int | None = None,
+        task_group: int | np.ndarray | None = None,
     ) -> tuple[np.ndarray, MLSHState]:
         """
         Actions from observations, holding each env's sub-policy for ``macro_duration`` steps (sb3-contrib's
@@ -373,6 +422,7 @@ class MLSHPolicy(BasePolicy):
         :param episode_start: Whether each env starts an episode (forces a choice); None: no env does
         :param deterministic: Mode of both levels
         :param macro_duration: N; None: ``self.macro_duration``
+        :param task_group: Whose master chooses: a task group for every env, or one per env; None: group 0's
         :return: The actions and the next state
         """
         macro_duration = self.macro_duration if macro_duration is None else macro_duration
@@ -390,6 +440,11 @@ class MLSHPolicy(BasePolicy):
         if chosen.min() < 0 or chosen.max() >= self.n_subpolicies:
             raise OptionError(f"state's chosen sub-policies must be in [0, {self.n_subpolicies}), got {chosen}")
         starts = np.zeros(n_envs, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool).reshape(-1)
+        groups = None
+        if task_group is not None:
+            groups = np.broadcast_to(np.asarray(task_group, dtype=np.int64), (n_envs,)).copy()
+            if groups.min() < 0 or groups.max() >= self.n_masters:
+                raise OptionError(f"task_group must be in [0, {self.n_masters}), got {task_group}")
         with th.no_grad():
             out = self.step(
                 obs_tensor,
@@ -398,6 +453,7 @@ class MLSHPolicy(BasePolicy):
                 th.as_tensor(starts, device=self.device),
                 macro_duration,
                 deterministic,
+                groups=None if groups is None else th.as_tensor(groups, device=self.device),
             )
         actions = out.actions.cpu().numpy().reshape((-1, *self.action_space.shape))  # type: ignore[misc]
         if isinstance(self.action_space, spaces.Box):

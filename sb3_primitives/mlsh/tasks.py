@@ -2,7 +2,9 @@
 
 A task distribution is any callable ``(env, rng) -> task`` that puts every environment of a ``VecEnv`` into a newly
 drawn task and returns the task (a label for logs; any picklable value). :class:`~sb3_primitives.mlsh.MLSHPPO` calls
-it at the start of every task, before it resets the environment and re-initialises the master policy.
+it at the start of every task, before it resets the environment and re-initialises the master policy. With task
+groups (``MLSHPPO(n_task_groups=G)``, G > 1) it is called once per group as ``(env, rng, indices=...)``: it puts only
+the envs ``indices`` (the group's) into the drawn task; a distribution used with G > 1 must take ``indices``.
 
 An environment takes part through two members (the protocol :class:`TaskEnv`): ``num_tasks`` (int) and
 ``set_task(task)`` (an int in ``[0, num_tasks)`` fixes the task for the coming episodes, ``None`` returns to the
@@ -32,9 +34,9 @@ class TaskEnv(Protocol):
 
 @runtime_checkable
 class TaskDistribution(Protocol):
-    """Puts every env of ``env`` into a newly drawn task and returns the task."""
+    """Puts every env of ``env`` (or the envs ``indices``) into a newly drawn task and returns the task."""
 
-    def __call__(self, env: VecEnv, rng: np.random.Generator) -> Any: ...
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> Any: ...
 
 
 def env_num_tasks(env: VecEnv) -> int | None:
@@ -53,7 +55,8 @@ def env_num_tasks(env: VecEnv) -> int | None:
 
 class UniformTasks:
     """
-    Draw a task uniformly among the env's ``num_tasks`` (or among ``tasks``) and set it on every sub-env.
+    Draw a task uniformly among the env's ``num_tasks`` (or among ``tasks``) and set it on every sub-env (or on the
+    sub-envs ``indices``).
 
     :param tasks: The tasks to draw from; None: ``range(env.num_tasks)``
     """
@@ -65,7 +68,7 @@ class UniformTasks:
             tasks = [check_int("tasks entry", t, minimum=0) for t in tasks]
         self.tasks = tasks
 
-    def __call__(self, env: VecEnv, rng: np.random.Generator) -> int:
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
         n = env_num_tasks(env)
         if n is None:
             raise OptionError(
@@ -76,7 +79,7 @@ class UniformTasks:
         if max(choices) >= n:
             raise OptionError(f"tasks must be in [0, {n}) for this env, got {choices}")
         task = int(choices[int(rng.integers(len(choices)))])
-        env.env_method("set_task", task)
+        env.env_method("set_task", task, indices=indices)
         return task
 
     def __repr__(self) -> str:
@@ -93,17 +96,17 @@ class FixedTask:
     def __init__(self, task: int) -> None:
         self.task = check_int("task", task, minimum=0)
 
-    def __call__(self, env: VecEnv, rng: np.random.Generator) -> int:
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
         if env_num_tasks(env) is None:
             raise OptionError("FixedTask needs an env with a task interface (num_tasks and set_task(task))")
-        env.env_method("set_task", self.task)
+        env.env_method("set_task", self.task, indices=indices)
         return self.task
 
     def __repr__(self) -> str:
         return f"FixedTask({self.task})"
 
 
-def keep_env_tasks(env: VecEnv, rng: np.random.Generator) -> None:
+def keep_env_tasks(env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> None:
     """No task change: the env keeps drawing its own tasks (the master is still re-initialised per task period)."""
     return None
 
