@@ -85,6 +85,17 @@ def test_no_import_cycle():
     assert cycles(import_graph()) == []
 
 
+def test_common_imports_no_algorithm_or_front_end():
+    # the core is below the algorithms, the tools and the front ends (docs/DESIGN.md §3)
+    above = ("ppo", "a2c", "recurrent", "option_critic", "mlsh", "tools", "cli", "experiments", "zoo", "registry")
+    upward = {
+        name: sorted(target for target in targets if [*target.split("."), ""][1] in above)
+        for name, targets in import_graph().items()
+        if name.startswith("sb3_primitives.common")
+    }
+    assert {name: targets for name, targets in upward.items() if targets} == {}
+
+
 def test_one_rollout_loop():
     definitions = [
         f"{path.relative_to(PACKAGE)}:{node.lineno}"
