@@ -42,6 +42,13 @@ def small_model(algo, env):
     return algo("MlpPolicy", env, device="cpu", **params)
 
 
+def _default_sigint() -> None:
+    # a job started in the background by a non-interactive shell ignores SIGINT, and its children inherit that: the
+    # child gets SIGINT's default disposition, as a command started from a terminal has (Python then raises
+    # KeyboardInterrupt on it)
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def popen(*args: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "sb3_primitives", *args],
@@ -50,6 +57,7 @@ def popen(*args: str) -> subprocess.Popen:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
     )
 
 
@@ -252,20 +260,15 @@ def test_sigkill_train_leaves_only_complete_models(seed, tmp_path):
 
 
 def test_sigint_reproduce_keeps_finished_runs(tmp_path):
-    # runs of 2048 frames (seconds each): the signal comes in the middle of the second run. Should that run end before
-    # the signal is delivered (a race, seen once in CI), the precondition did not hold: again, with runs twice as long.
-    for attempt, budget in enumerate((2048, 4096, 8192)):
-        out = tmp_path / str(attempt)
-        argv = [*REPRODUCE, "--budget", str(budget), "--seeds", "0", "1", "--out", str(out)]
-        process = popen(*argv)
-        first, second = (out / "bandits" / "primitives" / f"seed_{s}" for s in (0, 1))
-        wait_for(second / "state.json", process)
-        process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=60)
-        if not (process.returncode == 0 and (second / "result.json").exists()):
-            break
+    # runs of 2048 frames (seconds each): the second is still running when the signal comes, even on a loaded machine
+    argv = [*REPRODUCE, "--budget", "2048", "--seeds", "0", "1", "--out", str(tmp_path)]
+    process = popen(*argv)
+    first, second = (tmp_path / "bandits" / "primitives" / f"seed_{s}" for s in (0, 1))
+    wait_for(second / "state.json", process)
     result = (first / "result.json").read_text()
-    assert process.returncode == 130 and "interrupted: every run keeps its last checkpoint" in err, err
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and "interrupted: every run keeps its last checkpoint" in err
     assert (first / "result.json").read_text() == result
     assert (second / "state.json").is_file() and not (second / "result.json").exists()  # resumable, not finished
     resumed = subprocess.run([sys.executable, "-m", "sb3_primitives", *argv], env=ENV, capture_output=True, text=True)
