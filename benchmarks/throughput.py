@@ -14,7 +14,12 @@ what the ensemble adds beyond that. One command prints every table:
 - ``Primitives-Pickup-v0`` recurrent (the paper's MiniGrid architecture with a GRU per primitive after the extractor,
   appendix C): sb3-contrib's RecurrentPPO with the same extractor (its LSTM), RecurrentPrimitivesPPO K=4.
 
-Each table ends with what 10M frames (the paper's MiniGrid budget) cost at the measured rate.
+Each row also splits its time per frame into the rollout (``collect_rollouts``: env steps and the policy's act) and
+the update (``train``). Each table ends with what 10M frames (the paper's MiniGrid budget) cost at the measured rate
+and, where it has rows of several K, the **marginal cost of one primitive** (us per frame, from the two largest K) and
+the largest marginal cost at which each target can be met: a row of K primitives costs at least its reference's time
+plus ``K - K_ref`` marginal costs (``K_ref = 1`` against stock SB3: K=1 no dearer than stock). A target whose
+allowance is below the measured cost needs less work per primitive; less overhead alone cannot meet it.
 
     python benchmarks/throughput.py                       # every table (about 10 minutes)
     python benchmarks/throughput.py --cases cartpole --repeats 2
@@ -63,6 +68,7 @@ class Case:
     timesteps: int
     variants: list[Variant]
     targets: list[tuple[str, str, float]]  # (row, reference row, least ratio)
+    n_primitives: dict[str, int] = field(default_factory=dict)  # row -> K (stock rows: absent)
 
 
 def _recurrent_ppo() -> Callable[..., Any]:
@@ -83,6 +89,7 @@ CASES: dict[str, Callable[[], Case]] = {
             *(Variant(f"PrimitivesPPO K={k}", PPO, "MlpPolicy", {"n_primitives": k}) for k in (1, 4, 16)),
         ],
         [("PrimitivesPPO K=4", "SB3 PPO", 0.8), ("PrimitivesPPO K=16", "PrimitivesPPO K=1", 0.5)],
+        {f"PrimitivesPPO K={k}": k for k in (1, 4, 16)},
     ),
     "minigrid": lambda: Case(
         "Primitives-Pickup-v0 (n_steps 128, batch 256)",
@@ -145,9 +152,32 @@ CASES: dict[str, Callable[[], Case]] = {
 DEFAULT_CASES = ("cartpole", "minigrid", "minigrid-recurrent")
 
 
-def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int, seed: int) -> float:
+@dataclass
+class Measurement:
+    """One row's rate and where its time goes (microseconds per frame)."""
+
+    fps: float
+    rollout_us: float
+    update_us: float
+
+
+def _timed(method: Callable[..., Any], total: list[float]) -> Callable[..., Any]:
+    """:return: ``method`` adding its wall time to ``total[0]``"""
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        start = time.perf_counter()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            total[0] += time.perf_counter() - start
+
+    return wrapper
+
+
+def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int, seed: int) -> Measurement:
     """
-    :return: frames per second of ``learn(timesteps)`` after one warm-up rollout and update
+    :return: frames per second of ``learn(timesteps)`` after one warm-up rollout and update, and the time per frame
+        of its rollouts and of its updates
     """
     env = make_vec_env(case.env_id, n_envs=n_envs, seed=seed)
     model = variant.algo(
@@ -160,30 +190,67 @@ def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int,
         policy_kwargs=dict(variant.policy_kwargs),
     )
     model.learn(n_envs * case.n_steps)  # warm-up iteration (allocations, first dispatches)
+    rollout, update = [0.0], [0.0]
+    model.collect_rollouts = _timed(model.collect_rollouts, rollout)
+    model.train = _timed(model.train, update)
     start = time.perf_counter()
     model.learn(timesteps, reset_num_timesteps=False)
     rate = timesteps / (time.perf_counter() - start)
     env.close()
-    return rate
+    return Measurement(rate, rollout[0] / timesteps * 1e6, update[0] / timesteps * 1e6)
 
 
-def run_case(case: Case, args: argparse.Namespace) -> dict[str, float]:
-    """:return: the best rate of every row over the interleaved rounds, printed as a table."""
+def marginal_bounds(case: Case, best: dict[str, Measurement]) -> list[str]:
+    """
+    :return: lines: the marginal cost of one primitive (us per frame, from the two largest K of the case) and, per
+        target whose row has a K, the largest marginal cost at which it can be met (module docstring)
+    """
+    rows = sorted((k, name) for name, k in case.n_primitives.items() if name in best)
+    if len(rows) < 2:
+        return []
+    (k_a, row_a), (k_b, row_b) = rows[-2], rows[-1]
+    us = {name: 1e6 / m.fps for name, m in best.items()}
+    marginal = (us[row_b] - us[row_a]) / (k_b - k_a)
+    lines = [f"marginal cost of one primitive ({row_a} -> {row_b}): {marginal:.1f} us/frame"]
+    for row, ref, least in case.targets:
+        k = case.n_primitives.get(row)
+        if k is None:
+            continue
+        # row's time >= ref's + (k - k_ref) x marginal, k_ref = 1 against stock (K=1 no dearer than stock)
+        extra = k - case.n_primitives.get(ref, 1)
+        if extra <= 0:
+            continue
+        allowed = us[ref] * (1.0 / least - 1.0) / extra
+        verdict = "within" if marginal <= allowed else "ABOVE: less overhead alone cannot meet it"
+        lines.append(f"{row} >= {least}x {ref} needs a marginal cost <= {allowed:.1f} us/frame ({verdict})")
+    return lines
+
+
+def run_case(case: Case, args: argparse.Namespace) -> dict[str, Measurement]:
+    """:return: the best round of every row over the interleaved rounds, printed as a table."""
     timesteps = args.timesteps or case.timesteps
-    best: dict[str, float] = {}
+    best: dict[str, Measurement] = {}
     for _ in range(args.repeats):
         for variant in case.variants:
-            rate = frames_per_second(case, variant, timesteps, args.n_envs, args.seed)
-            best[variant.name] = max(best.get(variant.name, 0.0), rate)
+            measured = frames_per_second(case, variant, timesteps, args.n_envs, args.seed)
+            if variant.name not in best or measured.fps > best[variant.name].fps:
+                best[variant.name] = measured
     reference = case.variants[0].name
     width = max(len(v.name) for v in case.variants) + 2
     print(f"\n{case.title}, best of {args.repeats}, {timesteps} frames per measurement")
-    print(f"{'policy':<{width}}{'fps':>8}{'vs ' + reference[:18]:>22}{'10M frames':>12}")
-    for name, rate in best.items():
-        print(f"{name:<{width}}{rate:>8.0f}{rate / best[reference]:>22.2f}{PAPER_FRAMES / rate / 3600:>11.1f}h")
+    print(
+        f"{'policy':<{width}}{'fps':>8}{'vs ' + reference[:18]:>22}{'10M frames':>12}{'rollout us/f':>14}{'update us/f':>13}"
+    )
+    for name, m in best.items():
+        print(
+            f"{name:<{width}}{m.fps:>8.0f}{m.fps / best[reference].fps:>22.2f}{PAPER_FRAMES / m.fps / 3600:>11.1f}h"
+            f"{m.rollout_us:>14.1f}{m.update_us:>13.1f}"
+        )
     for row, ref, least in case.targets:
-        ratio = best[row] / best[ref]
+        ratio = best[row].fps / best[ref].fps
         print(f"target {row} >= {least}x {ref}: {'met' if ratio >= least else 'NOT met'} ({ratio:.2f})")
+    for line in marginal_bounds(case, best):
+        print(line)
     return best
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -157,3 +158,29 @@ def test_minigrid_cases_opt_in_and_budget_override(learning, tmp_path, capsys):
     assert learning.parse_budget("x=1e4") == ("x", 10_000)
     with pytest.raises(Exception, match="CASE=FRAMES"):
         learning.parse_budget("x=0")
+
+
+@pytest.fixture(scope="module")
+def throughput():
+    spec = importlib.util.spec_from_file_location("benchmarks_throughput", os.path.join(ROOT, "benchmarks", "throughput.py"))
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up
+    spec.loader.exec_module(module)
+    yield module
+    del sys.modules[spec.name]
+
+
+def test_throughput_marginal_bounds(throughput):
+    """The marginal cost of a primitive and each target's allowance, on hand-made times (us per frame)."""
+    case = throughput.CASES["cartpole"]()
+    us = {"SB3 PPO": 200.0, "PrimitivesPPO K=1": 250.0, "PrimitivesPPO K=4": 400.0, "PrimitivesPPO K=16": 880.0}
+    best = {name: throughput.Measurement(1e6 / t, 0.0, 0.0) for name, t in us.items()}
+    lines = throughput.marginal_bounds(case, best)
+    assert lines[0].endswith(": 40.0 us/frame")  # (880 - 400) / 12
+    # K=4 >= 0.8x stock: 200 + 3 m <= 250, so m <= 16.7; K=16 >= 0.5x K=1: 250 + 15 m <= 500, so m <= 16.7
+    assert "needs a marginal cost <= 16.7 us/frame (ABOVE" in lines[1]
+    assert "needs a marginal cost <= 16.7 us/frame (ABOVE" in lines[2]
+    cheap = dict(us, **{"PrimitivesPPO K=16": 520.0})  # m = 10: within both
+    lines = throughput.marginal_bounds(case, {n: throughput.Measurement(1e6 / t, 0.0, 0.0) for n, t in cheap.items()})
+    assert all("(within)" in line for line in lines[1:]) and len(lines) == 3
+    assert throughput.marginal_bounds(throughput.CASES["minigrid"](), best) == []  # no rows of several K
