@@ -5,12 +5,12 @@ each variant once per round in turn, the best round kept: robust to bursts of lo
 primitive has the network of the stock policy it sits beside, so K primitives do K times its work; the question is
 what the ensemble adds beyond that. One command prints every table:
 
-- ``CartPole-v1`` (``MlpPolicy``, 64-64): SB3 PPO, PrimitivesPPO K = 1, 4, 16. Targets: K=4 >= 0.8x stock, K=16 >= 0.5x
-  K=1.
+- ``CartPole-v1`` (``MlpPolicy``, 64-64): SB3 PPO, PrimitivesPPO K = 1, 4, 16, and K=4 with torch's fused Adam
+  (``optimizer_kwargs={"fused": True}``, opt-in). Targets: K=4 >= 0.8x stock, K=16 >= 0.5x K=1.
 - ``Primitives-Pickup-v0`` (the paper's MiniGrid task; 8 envs, n_steps 128, batch 256, 4 epochs): SB3 PPO with its
   default ``MultiInputPolicy``, SB3 PPO and PrimitivesPPO K=4 with the paper's extractor
-  (``MiniGridFeaturesExtractor``, CNN + mission GRU). Targets: K=4 >= 0.6x stock with the same extractor and >= 0.4x
-  stock's default policy.
+  (``MiniGridFeaturesExtractor``, CNN + mission GRU), the last also with fused Adam. Targets: K=4 >= 0.6x stock with
+  the same extractor and >= 0.4x stock's default policy.
 - ``Primitives-Pickup-v0`` recurrent (the paper's MiniGrid architecture with a GRU per primitive after the extractor,
   appendix C): sb3-contrib's RecurrentPPO with the same extractor (its LSTM), RecurrentPrimitivesPPO K=4.
 
@@ -45,6 +45,8 @@ from sb3_primitives.recurrent import RecurrentPrimitivesPPO
 
 PAPER_FRAMES = 10_000_000
 PAPER_EXTRACTOR = {"features_extractor_class": MiniGridFeaturesExtractor}
+# torch's one-kernel Adam: not the default (its rounding differs from the for-loop Adam's, so what is learnt changes)
+FUSED_ADAM = {"optimizer_kwargs": {"fused": True}}
 
 
 @dataclass
@@ -87,6 +89,7 @@ CASES: dict[str, Callable[[], Case]] = {
         [
             Variant("SB3 PPO", sb3.PPO, "MlpPolicy"),
             *(Variant(f"PrimitivesPPO K={k}", PPO, "MlpPolicy", {"n_primitives": k}) for k in (1, 4, 16)),
+            Variant("K=4, fused Adam (opt-in)", PPO, "MlpPolicy", {"n_primitives": 4, **FUSED_ADAM}),
         ],
         [("PrimitivesPPO K=4", "SB3 PPO", 0.8), ("PrimitivesPPO K=16", "PrimitivesPPO K=1", 0.5)],
         {f"PrimitivesPPO K={k}": k for k in (1, 4, 16)},
@@ -101,6 +104,12 @@ CASES: dict[str, Callable[[], Case]] = {
             Variant("SB3 PPO, default MultiInputPolicy", sb3.PPO, "MultiInputPolicy"),
             Variant("SB3 PPO, paper extractor", sb3.PPO, "MultiInputPolicy", PAPER_EXTRACTOR),
             Variant("PrimitivesPPO K=4, paper extractor", PPO, "MultiInputPolicy", {**PAPER_EXTRACTOR, "n_primitives": 4}),
+            Variant(
+                "K=4, paper extractor, fused Adam (opt-in)",
+                PPO,
+                "MultiInputPolicy",
+                {**PAPER_EXTRACTOR, "n_primitives": 4, **FUSED_ADAM},
+            ),
         ],
         [
             ("PrimitivesPPO K=4, paper extractor", "SB3 PPO, paper extractor", 0.6),
