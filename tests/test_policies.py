@@ -507,6 +507,8 @@ def test_bad_arguments_algorithm():
         A2C("MlpPolicy", "CartPole-v1", reward_share_coef=-1)
     with pytest.raises(ValueError, match="balance_coef"):
         PPO("MlpPolicy", "CartPole-v1", balance_coef=-1.0)
+    with pytest.raises(ValueError, match="balance_horizon"):
+        A2C("MlpPolicy", "CartPole-v1", balance_horizon=0)
     with pytest.raises(ValueError, match="reward_share_baseline"):
         PPO("MlpPolicy", "CartPole-v1", reward_share_baseline="median")
     with pytest.raises(TypeError, match="reward_split"):
@@ -589,6 +591,52 @@ def test_balance_loss():
     logits = th.tensor([[2.0, 0.0], [1.0, 0.0]], requires_grad=True)
     balance_loss(th.softmax(logits, -1)).backward()
     assert (logits.grad[:, 0] > 0).all() and (logits.grad[:, 1] < 0).all()
+
+
+def test_balance_loss_running_usage():
+    """balance_horizon > 1: the balance of the running usage; rate 1 or no usage is the batch's own balance."""
+    from sb3_primitives.common.losses import balance_loss
+
+    batch = th.tensor([[0.9, 0.1], [0.8, 0.2], [0.7, 0.3]])
+    assert balance_loss(batch, th.tensor([0.2, 0.8]), 1.0).item() == balance_loss(batch).item()
+    # p = 0.9 * usage + 0.1 * mean_B alpha = (0.5, 0.5): no cost, though the batch alone is unbalanced
+    usage = th.tensor([(0.5 - 0.1 * 0.8) / 0.9, (0.5 - 0.1 * 0.2) / 0.9])
+    assert balance_loss(batch, usage, 0.1).item() == pytest.approx(0.0, abs=1e-6)
+    assert balance_loss(batch).item() > 0.1
+
+    def logit_gradient(usage: th.Tensor | None, rate: float) -> th.Tensor:
+        logits = th.zeros(4, 2, requires_grad=True)
+        balance_loss(th.softmax(logits, -1), usage, rate).backward()
+        assert logits.grad is not None
+        return logits.grad[:, 0]
+
+    # A uniform batch against a long run that over-used primitive 0: its logit goes down, and the gradient depends
+    # on p only, not on the rate (p = (0.64, 0.36) in both: u = (0.64 - 0.5 r) / (1 - r))
+    assert (logit_gradient(th.tensor([0.65, 0.35]), 0.1) > 0).all()
+    usage_at = {rate: th.tensor([(0.64 - 0.5 * rate) / (1 - rate), (0.36 - 0.5 * rate) / (1 - rate)]) for rate in (0.5, 0.1)}
+    th.testing.assert_close(logit_gradient(usage_at[0.5], 0.5), logit_gradient(usage_at[0.1], 0.1))
+    assert (logit_gradient(usage_at[0.1], 0.1) > 0).all()
+
+
+def test_balance_horizon_running_usage_trains_and_saves(tmp_path):
+    """The running usage takes each rollout's mean alpha at rate 1 / horizon, and is saved with the model."""
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, n_epochs=1, seed=0, balance_coef=1.0,
+                balance_horizon=4, policy_kwargs=dict(n_primitives=3))  # fmt: skip
+    assert model.balance_usage is None and model._running_usage().tolist() == pytest.approx([1 / 3] * 3)
+    model.learn(32)
+    first = model.rollout_buffer.alphas.reshape(-1, 3).mean(0)
+    np.testing.assert_allclose(model.balance_usage, 0.75 / 3 + 0.25 * first, rtol=1e-6)
+    model.learn(32, reset_num_timesteps=False)
+    second = model.rollout_buffer.alphas.reshape(-1, 3).mean(0)
+    np.testing.assert_allclose(model.balance_usage, 0.75 * (0.75 / 3 + 0.25 * first) + 0.25 * second, rtol=1e-5)
+    assert model.balance_usage.sum() == pytest.approx(1.0)
+    model.save(tmp_path / "horizon")
+    loaded = PPO.load(tmp_path / "horizon")
+    assert loaded.balance_horizon == 4
+    np.testing.assert_array_equal(loaded.balance_usage, model.balance_usage)
+    default = A2C("MlpPolicy", "CartPole-v1", n_steps=8, balance_coef=1.0, policy_kwargs=dict(n_primitives=2))
+    default.learn(16)
+    assert default.balance_horizon == 1 and default.balance_usage is None and default._running_usage() is None
 
 
 def test_auto_temperature_trains_saves_and_loads(tmp_path):

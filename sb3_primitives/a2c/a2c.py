@@ -39,6 +39,9 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         keeps every primitive selected somewhere without flattening alpha in any state (docs/DESIGN.md §1)
     :param coherence_coef: Weight of the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` (not in the paper: 0 is
         eq. 5): the selection is pulled toward the previous step's, so a primitive keeps consecutive states
+    :param balance_horizon: Rollouts over which the balance term measures the usage: 1 (default) the batch's own
+        ``mean_B alpha``; N > 1 a running mean of the past rollouts' alpha at rate 1 / N, so that a batch holding
+        more of one part of the task than the task does is not pushed to share it out (docs/DESIGN.md §1)
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
@@ -85,6 +88,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         reward_share_scale: str = "advantage",
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
+        balance_horizon: int = 1,
         _init_setup_model: bool = True,
     ):
         if use_sde:
@@ -99,6 +103,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
             reward_share_scale,
             balance_coef,
             coherence_coef,
+            balance_horizon,
         )
         super().__init__(
             policy,

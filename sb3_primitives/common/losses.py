@@ -15,7 +15,8 @@ and the minimised loss is::
          + ent_coef * (-H(pi))
          + beta_ind * mean_B sum_k L_k
          + beta_reg * mean_B L_reg
-         + balance_coef * (ln K - H(mean_B alpha))   the selection's balance over the batch (not in the paper)
+         + balance_coef * (ln K - H(mean_B alpha))   the selection's balance over the batch (not in the paper);
+                                                   with balance_horizon > 1, over the running usage of the past rollouts
          + coherence_coef * KL(alpha(s_{t-1}) || alpha(s_t))   the selection's persistence (not in the paper)
 """
 
@@ -135,19 +136,29 @@ def selection_temperature(
     return float(np.exp(0.5 * (lo + hi)))
 
 
-def balance_loss(alpha: th.Tensor) -> th.Tensor:
+def balance_loss(alpha: th.Tensor, usage: th.Tensor | None = None, rate: float = 1.0) -> th.Tensor:
     """
     ``ln K - H(mean_B alpha)``: 0 when the primitives are selected equally often over the batch, ``ln K`` when one
     primitive takes every state. Unlike ``L_reg``'s ``-H(alpha)`` (per state, which flattens alpha in every state)
     it does not oppose a sharp selection; with a sharp selection, ``H(mean alpha) - mean H(alpha)`` is the mutual
     information of primitive and state (docs/DESIGN.md §1).
 
+    With a running ``usage`` (``balance_horizon`` > 1: the mean alpha of the past rollouts, a fixed target) the
+    balance is that of the long run, ``(ln K - H(p)) / rate`` with ``p = (1 - rate) usage + rate mean_B alpha``:
+    its gradient is the batch version's at ``p``, so a batch whose states are not a balanced sample of the task (a
+    rollout of 8 episodes holding 6 of one context) is not pushed to share them out.
+
     :param alpha: ``(B, K)`` selection weights
+    :param usage: ``(K,)`` the running usage, or None (the batch's own balance)
+    :param rate: The running average's rate ``1 / balance_horizon``, in (0, 1]
     :return: scalar loss
     """
     mean_alpha = alpha.mean(0)
+    if usage is not None and rate < 1.0:
+        mean_alpha = (1.0 - rate) * usage.to(mean_alpha) + rate * mean_alpha
     entropy = -(mean_alpha * th.log(mean_alpha.clamp_min(1e-12))).sum()
-    return float(np.log(alpha.shape[-1])) - entropy
+    balance = float(np.log(alpha.shape[-1])) - entropy
+    return balance / rate if usage is not None and rate < 1.0 else balance
 
 
 def coherence_loss(log_alpha: th.Tensor, previous_alpha: th.Tensor) -> th.Tensor:
@@ -296,6 +307,8 @@ class LossCoefficients(NamedTuple):
     advantage_normalization: str = "shared"
     balance_coef: float = 0.0
     coherence_coef: float = 0.0
+    balance_usage: th.Tensor | None = None  # the running usage (balance_horizon > 1)
+    balance_rate: float = 1.0
 
 
 Surrogate = Callable[[th.Tensor, th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor | None]]
@@ -379,7 +392,7 @@ def primitive_losses(
         + coefs.reward_share_coef * share_loss
     )
     if coefs.balance_coef > 0:
-        balance = balance_loss(outputs.log_alpha.exp())
+        balance = balance_loss(outputs.log_alpha.exp(), coefs.balance_usage, coefs.balance_rate)
         loss = loss + coefs.balance_coef * balance
     else:
         balance = th.zeros((), device=log_prob.device)

@@ -32,6 +32,7 @@ from sb3_primitives.common.checks import (
     check_finite_losses,
     check_finite_observation,
     check_float,
+    check_int,
 )
 from sb3_primitives.common.files import atomic_save
 from sb3_primitives.common.losses import (
@@ -122,6 +123,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         reward_share_scale: str = "advantage",
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
+        balance_horizon: int = 1,
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
@@ -134,6 +136,8 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         self.reward_share_scale = check_choice("reward_share_scale", reward_share_scale, REWARD_SHARE_SCALES)
         self.balance_coef = check_float("balance_coef", balance_coef, minimum=0.0)
         self.coherence_coef = check_float("coherence_coef", coherence_coef, minimum=0.0)
+        self.balance_horizon = check_int("balance_horizon", balance_horizon, minimum=1)
+        self.balance_usage: np.ndarray | None = None  # the running mean alpha of the past rollouts (balance_horizon > 1)
 
     @property
     def _n_train_epochs(self) -> int:
@@ -354,7 +358,28 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
             reward_share_scale=getattr(self, "reward_share_scale", "none"),
             balance_coef=getattr(self, "balance_coef", 0.0),  # absent before 0.6
             coherence_coef=getattr(self, "coherence_coef", 0.0),
+            balance_usage=self._running_usage(),
+            balance_rate=1.0 / getattr(self, "balance_horizon", 1),  # absent before 0.9
         )
+
+    def _running_usage(self) -> th.Tensor | None:
+        """:return: the balance's running usage (uniform before the first rollout), or None (``balance_horizon`` 1)."""
+        if getattr(self, "balance_horizon", 1) == 1:
+            return None
+        if self.balance_usage is None:
+            return th.full((self.policy.n_primitives,), 1.0 / self.policy.n_primitives)
+        return th.as_tensor(self.balance_usage, dtype=th.float32)
+
+    def _update_balance_usage(self, rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer) -> None:
+        """``balance_horizon`` > 1: the running usage takes this rollout's mean alpha at rate ``1 / balance_horizon``."""
+        horizon = getattr(self, "balance_horizon", 1)
+        if horizon == 1:
+            return
+        usage = self._running_usage()
+        assert usage is not None
+        rate = 1.0 / horizon
+        rollout_usage = rollout_buffer.alphas.reshape(-1, self.policy.n_primitives).mean(0)
+        self.balance_usage = (1.0 - rate) * usage.numpy().astype(np.float64) + rate * rollout_usage
 
     def train(self) -> None:
         """
@@ -429,6 +454,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         if clip_range_vf is not None:
             self.logger.record("train/clip_range_vf", clip_range_vf)
         self._log_primitives(self.rollout_buffer)
+        self._update_balance_usage(self.rollout_buffer)
         self._update_temperature(self.rollout_buffer)
 
     def _update_temperature(self, rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer) -> None:

@@ -63,6 +63,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         reward_share_scale: str = "advantage",
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
+        balance_horizon: int = 1,
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -100,6 +101,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
             reward_share_scale=reward_share_scale,
             balance_coef=balance_coef,
             coherence_coef=coherence_coef,
+            balance_horizon=balance_horizon,
             _init_setup_model=_init_setup_model,
         )
 
