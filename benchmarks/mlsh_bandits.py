@@ -97,9 +97,17 @@ def mlsh_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     )
 
 
+def adaptation_rollouts(args: argparse.Namespace) -> int:
+    """:return: the fresh learners' whole rollouts of ``50 * n_envs`` steps within ``--adapt-budget`` (at least 1)"""
+    rollouts = args.adapt_budget // (50 * args.n_envs)
+    if rollouts < 1:
+        raise SystemExit(f"--adapt-budget {args.adapt_budget} is less than one rollout (50 x --n-envs {args.n_envs} steps)")
+    return rollouts
+
+
 def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     th.manual_seed(seed)
-    budget_rollouts = args.adapt_budget // (50 * args.n_envs)
+    budget_rollouts = adaptation_rollouts(args)
     out: dict[str, Any] = dict(seed=seed)
     start = time.time()
     env = make_vec_env(MovingBanditsEnv, n_envs=args.n_envs, seed=seed)
@@ -173,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="benchmarks/results/mlsh_bandits")
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)
+    adaptation_rollouts(args)  # refuse a budget below one rollout before any training
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(
             args.jobs, initializer=th.set_num_threads, initargs=(args.threads,)
@@ -201,8 +210,9 @@ def main(argv: list[str] | None = None) -> int:
         f"meta-training ({args.task_groups} task group{'s' if args.task_groups > 1 else ''} of "
         f"{args.n_envs // args.task_groups} envs): {args.meta_tasks} tasks (per group) x "
         f"({args.warmup} warm-up + {args.train} joint) rollouts x "
-        f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget {args.adapt_budget} steps "
-        f"per task; {args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI",
+        f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget "
+        f"{adaptation_rollouts(args) * 50 * args.n_envs} steps (whole rollouts within {args.adapt_budget}) per task; "
+        f"{args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI",
         f"MLSH fresh master: {summary['mlsh_mean']:.2f} [{summary['mlsh_ci95'][0]:.2f}, {summary['mlsh_ci95'][1]:.2f}]",
         f"flat PPO (scratch): {summary['flat_mean']:.2f} [{summary['flat_ci95'][0]:.2f}, {summary['flat_ci95'][1]:.2f}]",
         f"difference: {summary['diff_mean']:.2f} [{summary['diff_ci95'][0]:.2f}, {summary['diff_ci95'][1]:.2f}]; "
@@ -237,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         ax.scatter(np.full(len(values), i) + np.linspace(-0.15, 0.15, len(values)), values, color="k", s=10, zorder=3)
     ax.set_xticks([0, 1], ["MLSH\n(fresh master)", "flat PPO\n(scratch)"])
     ax.legend(loc="upper right", fontsize=7)
-    ax.set_ylabel(f"eval return after {args.adapt_budget} steps")
+    ax.set_ylabel(f"eval return after {adaptation_rollouts(args) * 50 * args.n_envs} steps")
     ax.set_title("Moving bandits, new task" + (f" ({args.task_groups} task groups)" if args.task_groups > 1 else ""))
     fig.tight_layout()
     fig.savefig(args.out + ".png", dpi=120)
