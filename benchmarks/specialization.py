@@ -32,7 +32,9 @@ whose alpha is uniform: temperature 1e6, no reward share), ``paper`` and ``compe
 
 Statistics over seeds: median and IQM with 95% percentile-bootstrap intervals (``benchmarks/learning.py``'s). JSON
 after every run (``--out``), ``--resume`` skips the runs it holds with the same configuration, ``--report`` prints
-the tables from the file. ``--quick``: seeds 0 1, the two-context task, Four-rooms 2 goals and the bandits.
+the tables from the file. ``--curve N`` also evaluates every N frames of the one ``learn`` (a callback; the runs'
+``curve``: frames and the metrics above), to see when a partition forms and whether it holds. ``--quick``: seeds
+0 1, the two-context task, Four-rooms 2 goals and the bandits.
 
     nice -n 10 python benchmarks/specialization.py --quick --out logs/specialization_quick.json
     nice -n 10 python benchmarks/specialization.py --out logs/specialization.json --resume       # 5 seeds, every task
@@ -55,6 +57,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -252,7 +255,9 @@ def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int
     env = make_vec_env(task["env"], n_envs=task["n_envs"], seed=seed)
     start = time.perf_counter()
     model = sb3_primitives.PPO(task.get("policy", "MlpPolicy"), env, seed=seed, **kwargs)
-    model.learn(task["budget"])
+    curve: list[dict[str, Any]] = []
+    every = config.get("curve")
+    model.learn(task["budget"], callback=CurveCallback(task, seed, every, curve) if every else None)
     train_s = time.perf_counter() - start
     result = evaluate_specialization(model, task, seed)
     env.close()
@@ -263,7 +268,31 @@ def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int
         config_hash=config_hash(config),
         train_s=round(train_s, 1),
         **result,
+        **(dict(curve=curve) if every else {}),
     )
+
+
+class CurveCallback(BaseCallback):
+    """``--curve N``: the run's metrics (``evaluate_specialization``) every N frames of one ``learn``, into ``curve``."""
+
+    def __init__(self, task: dict[str, Any], seed: int, every: int, curve: list[dict[str, Any]]) -> None:
+        super().__init__()
+        self.task, self.seed, self.every, self.curve = task, seed, every, curve
+        self.next_at = every
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_at:
+            self.next_at += self.every
+            metrics = evaluate_specialization(self.model, self.task, self.seed)
+            self.curve.append(
+                dict(
+                    frames=self.num_timesteps, **{k: v for k, v in metrics.items() if k in CURVE_KEYS or k.startswith("nmi_")}
+                )
+            )
+        return True
+
+
+CURVE_KEYS = ("return", "success", "max_alpha", "least_used", "coherence")
 
 
 # --- tables ------------------------------------------------------------------------------------------------------------
@@ -330,6 +359,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--seeds", nargs="+", type=int)
     parser.add_argument("--budget", type=int, help="frames per run (overrides every task's)")
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--curve", type=int, default=0, help="also evaluate every N frames of training (runs' 'curve')")
     parser.add_argument("--out", help="results JSON (written after every run)")
     parser.add_argument("--resume", action="store_true", help="skip the runs the JSON already holds")
     parser.add_argument("--report", action="store_true", help="only print the tables of --out")
@@ -360,7 +390,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args.budget:
             task["budget"] = args.budget
         for variant_name in variant_names:
-            config = dict(task=task, variant=variants[variant_name], eval=EVAL)
+            config = dict(
+                task=task, variant=variants[variant_name], eval=EVAL, **(dict(curve=args.curve) if args.curve else {})
+            )
             for seed in seeds:
                 if (task_name, variant_name, seed, config_hash(config)) in done:
                     continue

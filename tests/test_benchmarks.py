@@ -107,6 +107,24 @@ def test_specialization_benchmark_end_to_end(tmp_path, capsys):
     assert "| twocontext | competition | 1 |" in table
 
 
+def test_specialization_benchmark_curve(tmp_path):
+    """--curve N: the metrics every N frames of the one learn, in the run's record (and in its configuration)."""
+    spec = importlib.util.spec_from_file_location(
+        "benchmarks_specialization", os.path.join(ROOT, "benchmarks", "specialization.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = str(tmp_path / "curve.json")
+    base = ["--tasks", "twocontext", "--variants", "default", "--seeds", "0", "--budget", "512", "--out", out]
+    module.main([*base, "--curve", "256"])
+    (record,) = _runs(out)
+    assert [point["frames"] for point in record["curve"]] == [256, 512]
+    assert all(0.5 <= point["max_alpha"] <= 1.0 and 0.0 <= point["nmi_context"] <= 1.0 for point in record["curve"])
+    module.main([*base, "--resume"])  # another configuration: run again, without a curve
+    (record,) = _runs(out)
+    assert "curve" not in record
+
+
 MINIGRID_CASES = ("minigrid_empty-ppo", "minigrid_doorkey-ppo", "minigrid_unlock-ppo", "minigrid_empty_rgb-ppo")
 
 
