@@ -9,8 +9,9 @@ caller's with :func:`preset` ``(name, policy_kwargs=...)``. Measured against eac
   sigma free up to ``e^2``, the reward-share term at eq. 5's weight 1 and the split policy gradient (each primitive
   learns from the advantage of its own share ``r_k = alpha_k r``); tau = 1.
 - ``"competition"``: the selection made sharp and kept balanced and persistent: tau set before every rollout so that
-  the mean ``H(alpha)`` is ``0.2 ln K`` (``temperature="auto"``), the balance term ``ln K - H(mean_B alpha)`` at 1
-  and the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` at 0.3 (neither is in the paper).
+  the mean ``H(alpha)`` is ``0.2 ln K`` (``temperature="auto"``), the balance term ``ln K - H(p)`` at 1 over the
+  running usage ``p`` of the last ~50 rollouts (``balance_horizon=50``, since 0.9; the batch's own usage before) and
+  the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` at 0.3 (none of them is in the paper).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         policy_kwargs=dict(temperature="auto", target_alpha_entropy=0.2),
         balance_coef=1.0,
         coherence_coef=0.3,
+        balance_horizon=50,
     ),
 }
 

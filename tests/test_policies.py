@@ -734,6 +734,7 @@ def test_presets():
     competition = preset("competition", policy_kwargs=dict(target_alpha_entropy=0.1))
     assert competition["policy_kwargs"]["target_alpha_entropy"] == 0.1  # the caller's keys win
     assert PRESETS["competition"]["policy_kwargs"]["target_alpha_entropy"] == 0.2  # a copy: the preset is unchanged
+    assert competition["balance_horizon"] == 50 and competition["balance_coef"] == 1.0
     for name in PRESETS:
         model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, n_epochs=1, **preset(name, dict(n_primitives=2)))
         model.learn(64)

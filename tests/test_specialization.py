@@ -1,10 +1,11 @@
 """The competition specialises: a seeded learning test on the two-context task (benchmarks/specialization.py).
 
 Budget and thresholds from the benchmark's measurement (README "Specialisation",
-``benchmarks/results/specialization_v0_6.json``): the ``competition`` preset, K=2, 50k frames, medians over 5 seeds:
-NMI(acting primitive; context) 0.60 (seeds 0-4: 0.74 / 0.63 / 0.43 / 0.09 / 0.60), mean max alpha 0.95, least-used
-share 0.34, return 373. The thresholds here are below those medians; the defaults' NMI is 0.00 (max alpha 0.54).
-Seed 0 measured here: NMI 0.75, max alpha 0.96, least used 0.44, return 422 (8 episodes).
+``benchmarks/results/specialization_v0_9_horizon.json``): the ``competition`` preset (0.9: the balance over a running
+usage, ``balance_horizon=50``), K=2, 50k frames, medians over 5 seeds: NMI(acting primitive; context) 0.77 (seeds
+0-4: 0.74 / 0.78 / 0.86 / 0.68 / 0.77), mean max alpha 0.97, least-used share 0.33, return 353 (0.8's preset: NMI
+0.60, max alpha 0.95, least used 0.34, return 373). The thresholds here are below those medians; the defaults' NMI
+is 0.00 (max alpha 0.54). Seed 0 measured here: NMI 0.67, max alpha 0.92, least used 0.48, return 359 (8 episodes).
 """
 
 from __future__ import annotations
@@ -58,5 +59,5 @@ def test_two_context_specialises():
     stats = _evaluate(model)
     assert stats["max_alpha"] > 0.85
     assert stats["least_used"] > 0.2
-    assert stats["nmi"] > 0.4
+    assert stats["nmi"] > 0.5
     assert stats["return"] > 150
