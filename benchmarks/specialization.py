@@ -240,15 +240,27 @@ def evaluate_specialization(model: Any, task: dict[str, Any], seed: int) -> dict
     return result
 
 
-def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int) -> dict[str, Any]:
-    import sb3_primitives
-    import sb3_primitives.envs
+def expand_variant(variant: dict[str, Any]) -> dict[str, Any]:
+    """:return: the variant with its ``"preset"`` expanded (``sb3_primitives.presets``; the variant's own keys win)"""
     from sb3_primitives.presets import preset
 
-    task, variant = config["task"], copy.deepcopy(config["variant"])
+    variant = copy.deepcopy(variant)
     if "preset" in variant:
         expanded = preset(variant.pop("preset"), variant.pop("policy_kwargs", None))
         variant = {**expanded, **variant}
+    return variant
+
+
+def run_hash(config: dict[str, Any]) -> str:
+    """:return: the configuration's hash with its preset expanded, so that a changed preset is a new configuration"""
+    return config_hash(dict(config, variant=expand_variant(config["variant"])))
+
+
+def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int) -> dict[str, Any]:
+    import sb3_primitives
+    import sb3_primitives.envs
+
+    task, variant = config["task"], expand_variant(config["variant"])
     _, kwargs = model_kwargs(task, variant)
     kwargs = _resolve(kwargs)
     th.set_num_threads(1)
@@ -265,7 +277,7 @@ def run_one(task_name: str, variant_name: str, config: dict[str, Any], seed: int
         task=task_name,
         variant=variant_name,
         seed=seed,
-        config_hash=config_hash(config),
+        config_hash=run_hash(config),
         train_s=round(train_s, 1),
         **result,
         **(dict(curve=curve) if every else {}),
@@ -394,7 +406,7 @@ def main(argv: Sequence[str] | None = None) -> None:
                 task=task, variant=variants[variant_name], eval=EVAL, **(dict(curve=args.curve) if args.curve else {})
             )
             for seed in seeds:
-                if (task_name, variant_name, seed, config_hash(config)) in done:
+                if (task_name, variant_name, seed, run_hash(config)) in done:
                     continue
                 record = run_one(task_name, variant_name, config, seed)
                 data["runs"] = [

@@ -83,7 +83,7 @@ def test_end_to_end_and_resume(learning, tmp_path, monkeypatch, capsys):
     assert len(_runs(out)) == 3
 
 
-def test_specialization_benchmark_end_to_end(tmp_path, capsys):
+def test_specialization_benchmark_end_to_end(tmp_path, capsys, monkeypatch):
     """benchmarks/specialization.py: one tiny run per variant kind writes every metric, resumes, and reports."""
     spec = importlib.util.spec_from_file_location(
         "benchmarks_specialization", os.path.join(ROOT, "benchmarks", "specialization.py")
@@ -101,6 +101,14 @@ def test_specialization_benchmark_end_to_end(tmp_path, capsys):
         assert sorted(record["usage"], reverse=True) == record["usage"]
     module.main([*argv, "--resume"])  # nothing left to run
     assert len(_runs(out)) == 2
+    # a changed preset is another configuration: its runs are run again on resume, the others kept
+    from sb3_primitives import presets
+
+    hashes = {r["variant"]: r["config_hash"] for r in _runs(out)}
+    monkeypatch.setitem(presets.PRESETS, "competition", dict(presets.PRESETS["competition"], coherence_coef=0.5))
+    module.main([*argv, "--resume"])
+    rerun = {r["variant"]: r["config_hash"] for r in _runs(out)}
+    assert rerun["default"] == hashes["default"] and rerun["competition"] != hashes["competition"]
     capsys.readouterr()
     module.main(["--report", "--markdown", "--out", out])
     table = capsys.readouterr().out
