@@ -375,11 +375,10 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         horizon = getattr(self, "balance_horizon", 1)
         if horizon == 1:
             return
-        usage = self._running_usage()
-        assert usage is not None
+        k = self.policy.n_primitives
+        usage = self.balance_usage if self.balance_usage is not None else np.full(k, 1.0 / k)
         rate = 1.0 / horizon
-        rollout_usage = rollout_buffer.alphas.reshape(-1, self.policy.n_primitives).mean(0)
-        self.balance_usage = (1.0 - rate) * usage.numpy().astype(np.float64) + rate * rollout_usage
+        self.balance_usage = (1.0 - rate) * usage + rate * rollout_buffer.alphas.reshape(-1, k).mean(0)
 
     def train(self) -> None:
         """
