@@ -22,3 +22,6 @@ python benchmarks/specialization.py --tasks twocontext fourrooms2 --seeds 0 1 2 
   --variant 'comp_h50_enc={"preset": "competition", "balance_horizon": 50, "policy_kwargs": {"n_primitives": 2, "selection_gradient": "encoder"}}'
 # the NMI over training: (cd benchmarks/results && python specialization_v0_9_nmi_over_training.py 0 a.json) and
 # ... 0 b.json 20000 '{"balance_coef": 0.0}'  (run before balance_horizon existed, with 0.8's preset)
+# The 0.9 preset over training, 100k frames, NMI every 10k (specialization_v0_9_curve_100k.json):
+python benchmarks/specialization.py --tasks twocontext --variants competition --seeds 0 --curve 10000 --budget 100000 --out s0.json
+python benchmarks/specialization.py --tasks twocontext --variants competition --seeds 1 --curve 10000 --budget 100000 --out s1.json
