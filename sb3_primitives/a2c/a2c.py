@@ -42,6 +42,10 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
     :param balance_horizon: Rollouts over which the balance term measures the usage: 1 (default) the batch's own
         ``mean_B alpha``; N > 1 a running mean of the past rollouts' alpha at rate 1 / N, so that a batch holding
         more of one part of the task than the task does is not pushed to share it out (docs/DESIGN.md §1)
+    :param selection_grad_ratio: None (default): the loss's gradient as it is. A number c: the gradient of the
+        selection's terms (information, reward share, balance, coherence) is scaled down to at most c times the norm
+        of SB3's terms' (surrogate, value, entropy) before the two are summed and clipped (``max_grad_norm``), so that
+        a sharp selection's gradient (multiplied by ``1 / tau``) cannot crowd out the policy's (docs/DESIGN.md §1)
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
@@ -89,6 +93,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
+        selection_grad_ratio: float | None = None,
         _init_setup_model: bool = True,
     ):
         if use_sde:
@@ -104,6 +109,7 @@ class PrimitivesA2C(PrimitivesOnPolicyMixin, SB3A2C):
             balance_coef,
             coherence_coef,
             balance_horizon,
+            selection_grad_ratio,
         )
         super().__init__(
             policy,

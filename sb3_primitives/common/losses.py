@@ -330,7 +330,10 @@ def primitive_losses(
     :param surrogate: ``(log_prob_k (B, K'), old_log_prob (B,), advantages_k (B, K')) -> (loss, ratio or None)``
     :param coefs: Term weights and update choices
     :param clip_range_vf: PPO's value clipping (per head), or None
-    :return: ``loss`` (the weighted sum) and each term by name, plus ``log_prob`` (detached) and ``ratio``
+    :return: ``loss`` (the weighted sum) and each term by name, ``selection_loss`` (the weighted sum of the
+        information, reward-share, balance and coherence terms: what the selection adds to SB3's loss) and
+        ``sb3_loss`` (the rest: surrogate, entropy, value), plus
+        ``log_prob`` (detached) and ``ratio``
     """
     actions = rollout_data.actions
     if isinstance(policy.action_space, spaces.Discrete):
@@ -401,8 +404,18 @@ def primitive_losses(
         loss = loss + coefs.coherence_coef * coherence
     else:
         coherence = th.zeros((), device=log_prob.device)
+    # what the selection adds to SB3's terms: selection_grad_ratio caps its gradient (docs/DESIGN.md §1)
+    selection_loss = (
+        coefs.beta_ind * info_ind
+        + coefs.beta_reg * info_reg
+        + coefs.reward_share_coef * share_loss
+        + coefs.balance_coef * balance
+        + coefs.coherence_coef * coherence
+    )
     return dict(
         loss=loss,
+        sb3_loss=policy_loss + coefs.ent_coef * entropy_loss + coefs.vf_coef * value_loss,
+        selection_loss=selection_loss,
         policy_loss=policy_loss,
         value_loss=value_loss,
         entropy_loss=entropy_loss,

@@ -87,6 +87,11 @@ def _saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any]:
         path.seek(start)
 
 
+def _total_norm(tensors: list[th.Tensor]) -> th.Tensor:
+    """:return: the 2-norm of the tensors taken together (as ``clip_grad_norm_`` measures a gradient)."""
+    return th.linalg.vector_norm(th.stack([th.linalg.vector_norm(tensor) for tensor in tensors]))
+
+
 class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
     """
     The competitive information-bottleneck update (docs/DESIGN.md §2), mixed into SB3's PPO / A2C (put it first in the
@@ -124,6 +129,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
+        selection_grad_ratio: float | None = None,
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
@@ -138,6 +144,11 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         self.coherence_coef = check_float("coherence_coef", coherence_coef, minimum=0.0)
         self.balance_horizon = check_int("balance_horizon", balance_horizon, minimum=1)
         self.balance_usage: np.ndarray | None = None  # the running mean alpha of the past rollouts (balance_horizon > 1)
+        self.selection_grad_ratio = (
+            None
+            if selection_grad_ratio is None
+            else check_float("selection_grad_ratio", selection_grad_ratio, minimum=0.0, min_inclusive=False)
+        )
 
     @property
     def _n_train_epochs(self) -> int:
@@ -400,9 +411,20 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         terms: dict[str, list[float]] = {}
         clip_fractions = []
 
+        selection_ratio = getattr(self, "selection_grad_ratio", None)  # absent before 0.9
+        selection_grads: list[th.Tensor | None] = []
+
         def minibatch_loss(rollout_data: Any) -> tuple[th.Tensor, th.Tensor]:
             # primitives: every term of paper eq. 5 (losses.py); PPO and A2C differ in the surrogate only
             losses = primitive_losses(self.policy, rollout_data, surrogate, coefs, clip_range_vf)
+            if selection_ratio is not None:  # the selection's gradient apart (_clip_with_selection)
+                selection = losses["selection_loss"]
+                params = list(self.policy.parameters())
+                if selection.requires_grad:
+                    selection_grads[:] = th.autograd.grad(selection, params, retain_graph=True, allow_unused=True)
+                else:
+                    selection_grads.clear()
+                losses["loss"] = losses["sb3_loss"] + selection.detach()  # backward: SB3's terms only
 
             # Logging
             values = {name: losses[name].item() for name in logged_terms}
@@ -419,7 +441,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
             partial(self.rollout_buffer.get, self._train_batch_size),
             minibatch_loss,
             self.policy.optimizer,
-            self._clip_grad_norm,
+            self._clip_grad_norm if selection_ratio is None else partial(self._clip_with_selection, selection_grads),
         )
         approx_kl_divs = [float(kl) for kl in kl_divs[-1]]
 
@@ -455,6 +477,25 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         self._log_primitives(self.rollout_buffer)
         self._update_balance_usage(self.rollout_buffer)
         self._update_temperature(self.rollout_buffer)
+
+    def _clip_with_selection(self, selection_grads: list[th.Tensor | None]) -> None:
+        """
+        ``selection_grad_ratio`` c: the selection's terms' gradient (``selection_grads``, one per parameter) scaled to
+        at most c times the norm of SB3's terms' (in ``.grad`` after ``backward``), added to it, then SB3's clip of
+        the sum (docs/DESIGN.md §1).
+        """
+        ratio = self.selection_grad_ratio
+        assert ratio is not None
+        params = list(self.policy.parameters())
+        sb3_grads = [param.grad for param in params if param.grad is not None]
+        grads = [grad for grad in selection_grads if grad is not None]
+        if grads:
+            sb3_norm = _total_norm(sb3_grads) if sb3_grads else th.zeros(())
+            scale = th.clamp(ratio * sb3_norm / (_total_norm(grads) + 1e-6), max=1.0)
+            for param, grad in zip(params, selection_grads):
+                if grad is not None:
+                    param.grad = grad * scale if param.grad is None else param.grad + grad * scale
+        self._clip_grad_norm()
 
     def _update_temperature(self, rollout_buffer: PrimitivesRolloutBuffer | PrimitivesDictRolloutBuffer) -> None:
         """``temperature="auto"``: tau for the next rollout, from this rollout's ``L_k`` (docs/DESIGN.md §1)."""

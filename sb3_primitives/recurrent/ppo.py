@@ -64,6 +64,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         balance_coef: float = 0.0,
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
+        selection_grad_ratio: float | None = None,
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -102,6 +103,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
             balance_coef=balance_coef,
             coherence_coef=coherence_coef,
             balance_horizon=balance_horizon,
+            selection_grad_ratio=selection_grad_ratio,
             _init_setup_model=_init_setup_model,
         )
 
