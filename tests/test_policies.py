@@ -1,5 +1,7 @@
 """The policy, its distributions and the competitive update terms."""
 
+from functools import partial
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -509,6 +511,8 @@ def test_bad_arguments_algorithm():
         PPO("MlpPolicy", "CartPole-v1", balance_coef=-1.0)
     with pytest.raises(ValueError, match="balance_horizon"):
         A2C("MlpPolicy", "CartPole-v1", balance_horizon=0)
+    with pytest.raises(ValueError, match="selection_grad_ratio"):
+        PPO("MlpPolicy", "CartPole-v1", selection_grad_ratio=0.0)
     with pytest.raises(ValueError, match="reward_share_baseline"):
         PPO("MlpPolicy", "CartPole-v1", reward_share_baseline="median")
     with pytest.raises(TypeError, match="reward_split"):
@@ -639,6 +643,63 @@ def test_balance_horizon_running_usage_trains_and_saves(tmp_path):
     assert default.balance_horizon == 1 and default.balance_usage is None and default._running_usage() is None
 
 
+def test_selection_grad_ratio(tmp_path):
+    """
+    The loss is SB3's terms plus the selection's; with selection_grad_ratio c the selection's gradient is scaled to at
+    most c times SB3's terms' norm, added, and the sum clipped to max_grad_norm (the option is saved with the model).
+    """
+    competition = dict(balance_coef=1.0, coherence_coef=0.3, balance_horizon=4,
+                       policy_kwargs=dict(n_primitives=2, temperature="auto"))  # fmt: skip
+    model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, seed=0, max_grad_norm=0.5,
+                selection_grad_ratio=0.01, **competition)  # fmt: skip
+    model.learn(128)  # a sharp tau after the first rollout, a filled buffer with previous alphas
+    batch = next(model.rollout_buffer.get(64))
+    surrogate = partial(model._policy_loss, clip_range=0.2)
+    losses = primitive_losses(model.policy, batch, surrogate, model._loss_coefficients())
+    assert losses["coherence_loss"].item() > 1e-3 and losses["balance_loss"].item() > 0
+    th.testing.assert_close(losses["sb3_loss"] + losses["selection_loss"], losses["loss"])
+    params = list(model.policy.parameters())
+
+    def grads(loss: th.Tensor) -> tuple[list[th.Tensor], float]:
+        found = th.autograd.grad(loss, params, retain_graph=True, allow_unused=True)
+        found = [th.zeros_like(p) if g is None else g for p, g in zip(params, found)]
+        return found, float(th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in found])))
+
+    (sb3, sb3_norm), (selection, selection_norm) = grads(losses["sb3_loss"]), grads(losses["selection_loss"])
+    assert selection_norm > 0.01 * sb3_norm  # the cap acts here
+    total = [a + b * 0.01 * sb3_norm / selection_norm for a, b in zip(sb3, selection)]
+    total_norm = float(th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in total])))
+    assert total_norm > 0.5  # and so does the clip
+    expected = [g * 0.5 / (total_norm + 1e-6) for g in total]
+    # the update's own path: the selection's gradient apart, backward of SB3's terms, then _clip_with_selection
+    selection_grads = list(th.autograd.grad(losses["selection_loss"], params, retain_graph=True, allow_unused=True))
+    model.policy.optimizer.zero_grad()
+    losses["sb3_loss"].backward()
+    model._clip_with_selection(selection_grads)
+    for param, grad in zip(params, expected):
+        th.testing.assert_close(th.zeros_like(param) if param.grad is None else param.grad, grad, rtol=1e-4, atol=1e-8)
+    # training takes that path (a different update from the plain loss's) and the option is saved
+    plain = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, seed=0, **competition)
+    capped = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=1, seed=0, selection_grad_ratio=0.01,
+                 **competition)  # fmt: skip
+    plain.learn(128)
+    capped.learn(128)
+    state_a, state_b = plain.policy.state_dict(), capped.policy.state_dict()
+    assert any(not th.equal(state_a[key], state_b[key]) for key in state_a)
+    assert all(th.isfinite(value).all() for value in state_b.values())
+    capped.save(tmp_path / "capped")
+    assert PPO.load(tmp_path / "capped").selection_grad_ratio == 0.01
+    assert plain.selection_grad_ratio is None
+    from sb3_primitives import RecurrentPrimitivesPPO
+
+    for algo in (A2C, RecurrentPrimitivesPPO):  # the same update (PrimitivesOnPolicyMixin.train)
+        extra = dict(batch_size=16) if algo is RecurrentPrimitivesPPO else {}
+        other = algo("MlpPolicy", "CartPole-v1", n_steps=16, seed=0, selection_grad_ratio=1.0, **extra, **competition)
+        other.learn(48)
+        assert other.selection_grad_ratio == 1.0
+        assert all(th.isfinite(value).all() for value in other.policy.state_dict().values())
+
+
 def test_auto_temperature_trains_saves_and_loads(tmp_path):
     """temperature="auto": tau is set between rollouts to meet the target entropy, logged, and saved with the model."""
     model = PPO("MlpPolicy", "CartPole-v1", n_steps=64, batch_size=64, n_epochs=2, seed=0, balance_coef=0.5,
@@ -735,6 +796,7 @@ def test_presets():
     assert competition["policy_kwargs"]["target_alpha_entropy"] == 0.1  # the caller's keys win
     assert PRESETS["competition"]["policy_kwargs"]["target_alpha_entropy"] == 0.2  # a copy: the preset is unchanged
     assert competition["balance_horizon"] == 50 and competition["balance_coef"] == 1.0
+    assert competition["selection_grad_ratio"] == 1.0
     for name in PRESETS:
         model = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, n_epochs=1, **preset(name, dict(n_primitives=2)))
         model.learn(64)
