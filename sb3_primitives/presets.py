@@ -10,8 +10,9 @@ caller's with :func:`preset` ``(name, policy_kwargs=...)``. Measured against eac
   learns from the advantage of its own share ``r_k = alpha_k r``); tau = 1.
 - ``"competition"``: the selection made sharp and kept balanced and persistent: tau set before every rollout so that
   the mean ``H(alpha)`` is ``0.2 ln K`` (``temperature="auto"``), the balance term ``ln K - H(p)`` at 1 over the
-  running usage ``p`` of the last ~50 rollouts (``balance_horizon=50``, since 0.9; the batch's own usage before) and
-  the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` at 0.3 (none of them is in the paper).
+  running usage ``p`` of the last ~50 rollouts (``balance_horizon=50``, since 0.9; the batch's own usage before),
+  the coherence term ``KL(alpha(s_{t-1}) || alpha(s_t))`` at 0.3, and the gradient of these terms never larger than
+  that of SB3's terms (``selection_grad_ratio=1``, since 0.9) (none of them is in the paper).
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         balance_coef=1.0,
         coherence_coef=0.3,
         balance_horizon=50,
+        selection_grad_ratio=1.0,
     ),
 }
 
