@@ -16,6 +16,8 @@ python benchmarks/specialization.py --tasks fourrooms2 bandits fourrooms4 twocon
 python benchmarks/specialization.py --tasks twocontext fourrooms2 --seeds 5 6 7 8 9 --out s_heldout.json --resume \
   --variants comp_r2 comp_nocap comp_r1 --variant "comp_r2={$R, \"selection_grad_ratio\": 2.0}" \
   --variant "comp_nocap={$R, \"selection_grad_ratio\": null}" --variant "comp_r1={$R, \"selection_grad_ratio\": 1.0}"
+python benchmarks/specialization.py --tasks bandits fourrooms4 --seeds 5 6 7 8 9 --out s_heldout2.json --resume \
+  --variants comp_r1 --variant "comp_r1={$R, \"selection_grad_ratio\": 1.0}"
 # merged into specialization_v0_9_grad_ratio.json (runs and meta lists concatenated), with comp_h50 / comp_h50_k4
 # from specialization_v0_9_horizon.json
 # The learning benchmark, quick mode (learning_quick_competition_v0_9.*; K=4, the benchmark's default):
