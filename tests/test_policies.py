@@ -26,6 +26,7 @@ from sb3_primitives.common.losses import (
     isolate,
     isolated_log_prob,
     l_reg_lse_form,
+    loss_parts,
     ppo_surrogate,
     primitive_losses,
     reward_share_loss,
@@ -657,7 +658,8 @@ def test_selection_grad_ratio(tmp_path):
     surrogate = partial(model._policy_loss, clip_range=0.2)
     losses = primitive_losses(model.policy, batch, surrogate, model._loss_coefficients())
     assert losses["coherence_loss"].item() > 1e-3 and losses["balance_loss"].item() > 0
-    th.testing.assert_close(losses["sb3_loss"] + losses["selection_loss"], losses["loss"])
+    sb3_terms, selection_terms = loss_parts(losses, model._loss_coefficients())
+    th.testing.assert_close(sb3_terms + selection_terms, losses["loss"])
     params = list(model.policy.parameters())
 
     def grads(loss: th.Tensor) -> tuple[list[th.Tensor], float]:
@@ -665,16 +667,16 @@ def test_selection_grad_ratio(tmp_path):
         found = [th.zeros_like(p) if g is None else g for p, g in zip(params, found)]
         return found, float(th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in found])))
 
-    (sb3, sb3_norm), (selection, selection_norm) = grads(losses["sb3_loss"]), grads(losses["selection_loss"])
+    (sb3, sb3_norm), (selection, selection_norm) = grads(sb3_terms), grads(selection_terms)
     assert selection_norm > 0.01 * sb3_norm  # the cap acts here
     total = [a + b * 0.01 * sb3_norm / selection_norm for a, b in zip(sb3, selection)]
     total_norm = float(th.linalg.vector_norm(th.stack([th.linalg.vector_norm(g) for g in total])))
     assert total_norm > 0.5  # and so does the clip
     expected = [g * 0.5 / (total_norm + 1e-6) for g in total]
     # the update's own path: the selection's gradient apart, backward of SB3's terms, then _clip_with_selection
-    selection_grads = list(th.autograd.grad(losses["selection_loss"], params, retain_graph=True, allow_unused=True))
+    selection_grads = list(th.autograd.grad(selection_terms, params, retain_graph=True, allow_unused=True))
     model.policy.optimizer.zero_grad()
-    losses["sb3_loss"].backward()
+    sb3_terms.backward()
     model._clip_with_selection(selection_grads)
     for param, grad in zip(params, expected):
         th.testing.assert_close(th.zeros_like(param) if param.grad is None else param.grad, grad, rtol=1e-4, atol=1e-8)

@@ -27,6 +27,7 @@ import specialization  # benchmarks/specialization.py
 import sb3_primitives
 import sb3_primitives.common.on_policy as on_policy
 import sb3_primitives.envs  # registers the ids
+from sb3_primitives.common.losses import loss_parts
 
 
 def main(task_name: str, variant: str, seed: int) -> None:
@@ -40,15 +41,16 @@ def main(task_name: str, variant: str, seed: int) -> None:
     def recorded(policy: Any, rollout_data: Any, surrogate: Any, coefs: Any, clip_range_vf: Any = None) -> dict:
         out = losses_of(policy, rollout_data, surrogate, coefs, clip_range_vf)
         if rng.random() < 0.2:
+            sb3_terms, selection_terms = loss_parts(out, coefs)
             params = list(policy.parameters())
             parts = dict(
-                sb3=out["sb3_loss"],
+                sb3=sb3_terms,
                 surrogate=out["policy_loss"],
                 information=coefs.beta_ind * out["info_ind"] + coefs.beta_reg * out["l_reg"],
                 reward_share=coefs.reward_share_coef * out["reward_share_loss"],
                 balance=coefs.balance_coef * out["balance_loss"],
                 coherence=coefs.coherence_coef * out["coherence_loss"],
-                selection=out["selection_loss"],
+                selection=selection_terms,
                 total=out["loss"],
             )
             record = {}

@@ -6,7 +6,7 @@ which had no cap then): SB3's terms' gradient clipped to ``max_grad_norm`` and t
 reward share, balance, coherence) to ``SEL_CLIP``, then summed. The runs (SEL_CLIP 0.5 and 0.05, seeds 0-4, the
 two-context task, Four-rooms 2 goals, the bandits) are in ``specialization_v0_9_separate_clip.json``, variants
 ``sepclip0.5`` / ``sepclip0.05``; the patch as run backpropagated ``loss - selection + selection.detach()``, the same
-gradient as ``sb3_loss`` here.
+gradient as ``loss_parts``' first part here.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import specialization  # benchmarks/specialization.py
 
 import sb3_primitives.common.on_policy as on_policy
+from sb3_primitives.common.losses import loss_parts
 from sb3_primitives.common.on_policy_algorithm import HookedOnPolicyAlgorithm
 
 SEL_CLIP = float(os.environ.get("SEL_CLIP", "0.5"))
@@ -29,10 +30,10 @@ losses_of = on_policy.primitive_losses
 
 def patched(policy: Any, rollout_data: Any, surrogate: Any, coefs: Any, clip_range_vf: Any = None) -> dict:
     out = losses_of(policy, rollout_data, surrogate, coefs, clip_range_vf)
-    selection = out["selection_loss"]
+    sb3_terms, selection = loss_parts(out, coefs)
     params = list(policy.parameters())
     policy._selection_grads = list(zip(params, th.autograd.grad(selection, params, retain_graph=True, allow_unused=True)))
-    out["loss"] = out["sb3_loss"] + selection.detach()
+    out["loss"] = sb3_terms + selection.detach()
     return out
 
 

@@ -311,6 +311,26 @@ class LossCoefficients(NamedTuple):
     balance_rate: float = 1.0
 
 
+def loss_parts(losses: dict[str, th.Tensor], coefs: LossCoefficients) -> tuple[th.Tensor, th.Tensor]:
+    """
+    ``loss`` in two parts (their sum is ``loss`` up to rounding), for ``selection_grad_ratio`` (docs/DESIGN.md §1).
+
+    :param losses: :func:`primitive_losses`' terms
+    :param coefs: The weights they were computed with
+    :return: SB3's terms (surrogate, entropy, value) and what the selection adds to them (the information,
+        reward-share, balance and coherence terms)
+    """
+    sb3 = losses["policy_loss"] + coefs.ent_coef * losses["entropy_loss"] + coefs.vf_coef * losses["value_loss"]
+    selection = (
+        coefs.beta_ind * losses["info_ind"]
+        + coefs.beta_reg * losses["l_reg"]
+        + coefs.reward_share_coef * losses["reward_share_loss"]
+        + coefs.balance_coef * losses["balance_loss"]
+        + coefs.coherence_coef * losses["coherence_loss"]
+    )
+    return sb3, selection
+
+
 Surrogate = Callable[[th.Tensor, th.Tensor, th.Tensor], tuple[th.Tensor, th.Tensor | None]]
 
 
@@ -330,10 +350,8 @@ def primitive_losses(
     :param surrogate: ``(log_prob_k (B, K'), old_log_prob (B,), advantages_k (B, K')) -> (loss, ratio or None)``
     :param coefs: Term weights and update choices
     :param clip_range_vf: PPO's value clipping (per head), or None
-    :return: ``loss`` (the weighted sum) and each term by name, ``selection_loss`` (the weighted sum of the
-        information, reward-share, balance and coherence terms: what the selection adds to SB3's loss) and
-        ``sb3_loss`` (the rest: surrogate, entropy, value), plus
-        ``log_prob`` (detached) and ``ratio``
+    :return: ``loss`` (the weighted sum) and each term by name, plus ``log_prob`` (detached) and ``ratio``
+        (:func:`loss_parts` splits ``loss`` in SB3's terms and the selection's)
     """
     actions = rollout_data.actions
     if isinstance(policy.action_space, spaces.Discrete):
@@ -404,18 +422,8 @@ def primitive_losses(
         loss = loss + coefs.coherence_coef * coherence
     else:
         coherence = th.zeros((), device=log_prob.device)
-    # what the selection adds to SB3's terms: selection_grad_ratio caps its gradient (docs/DESIGN.md §1)
-    selection_loss = (
-        coefs.beta_ind * info_ind
-        + coefs.beta_reg * info_reg
-        + coefs.reward_share_coef * share_loss
-        + coefs.balance_coef * balance
-        + coefs.coherence_coef * coherence
-    )
     return dict(
         loss=loss,
-        sb3_loss=policy_loss + coefs.ent_coef * entropy_loss + coefs.vf_coef * value_loss,
-        selection_loss=selection_loss,
         policy_loss=policy_loss,
         value_loss=value_loss,
         entropy_loss=entropy_loss,

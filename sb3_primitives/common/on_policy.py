@@ -40,6 +40,7 @@ from sb3_primitives.common.losses import (
     REWARD_SHARE_BASELINES,
     REWARD_SHARE_SCALES,
     LossCoefficients,
+    loss_parts,
     primitive_losses,
     selection_temperature,
 )
@@ -418,13 +419,13 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
             # primitives: every term of paper eq. 5 (losses.py); PPO and A2C differ in the surrogate only
             losses = primitive_losses(self.policy, rollout_data, surrogate, coefs, clip_range_vf)
             if selection_ratio is not None:  # the selection's gradient apart (_clip_with_selection)
-                selection = losses["selection_loss"]
+                sb3_terms, selection = loss_parts(losses, coefs)
                 params = list(self.policy.parameters())
                 if selection.requires_grad:
                     selection_grads[:] = th.autograd.grad(selection, params, retain_graph=True, allow_unused=True)
                 else:
                     selection_grads.clear()
-                losses["loss"] = losses["sb3_loss"] + selection.detach()  # backward: SB3's terms only
+                losses["loss"] = sb3_terms + selection.detach()  # backward: SB3's terms only
 
             # Logging
             values = {name: losses[name].item() for name in logged_terms}
