@@ -89,7 +89,8 @@ def _saved_data(path: str | pathlib.Path | io.BufferedIOBase) -> dict[str, Any]:
 
 
 def _total_norm(tensors: list[th.Tensor]) -> th.Tensor:
-    """:return: the 2-norm of the tensors taken together (as ``clip_grad_norm_`` measures a gradient)."""
+    """:return: the 2-norm of the tensors taken together, as ``clip_grad_norm_`` measures a gradient (torch's
+    ``get_total_norm`` is 2.6+; the package supports 2.3)."""
     return th.linalg.vector_norm(th.stack([th.linalg.vector_norm(tensor) for tensor in tensors]))
 
 
