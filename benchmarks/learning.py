@@ -24,7 +24,7 @@ primitive, no information cost, no reward share: "flat SB3 plus a bottleneck") a
 defaults: K=4, beta 0.005, reward share on). ``default`` also runs at twice the case's budget (``--x2``), because
 the target is that it reaches stock's final score within 2x stock's budget (printed under each table). More variants
 as JSON (keys: ``policy_kwargs``, merged into the case's, and any algorithm keyword; ``"stock": true`` builds a stock
-model)::
+model; ``"preset"`` names one of ``sb3_primitives.presets``, expanded under the variant's own keys)::
 
     --variant 'k4_gain1={"policy_kwargs": {"n_primitives": 4, "encoder_init_gain": 1.0, "encoder_log_std_init": -2},
                "beta_ind": 0.001}'      (one shell argument; JSON allows the line break)
@@ -301,9 +301,20 @@ def _schedule(value: Any) -> Any:
     return value
 
 
+def expand_variant(variant: dict[str, Any]) -> dict[str, Any]:
+    """:return: the variant with its ``"preset"`` expanded (``sb3_primitives.presets``; the variant's own keys win)"""
+    from sb3_primitives.presets import preset
+
+    variant = copy.deepcopy(variant)
+    if "preset" in variant:
+        expanded = preset(variant.pop("preset"), variant.pop("policy_kwargs", None))
+        variant = {**expanded, **variant}
+    return variant
+
+
 def model_kwargs(case: dict[str, Any], variant: dict[str, Any]) -> tuple[bool, dict[str, Any]]:
     """:return: whether the variant is stock, and the algorithm's keywords (case's, then the variant's over them)."""
-    variant = copy.deepcopy(variant)
+    variant = expand_variant(variant)
     stock = bool(variant.pop("stock", False))
     policy_kwargs = {**case.get("policy_kwargs", {}), **variant.pop("policy_kwargs", {})}
     kwargs = {**case.get("kwargs", {}), **variant}
@@ -313,8 +324,8 @@ def model_kwargs(case: dict[str, Any], variant: dict[str, Any]) -> tuple[bool, d
 
 
 def run_config(case: dict[str, Any], variant: dict[str, Any], mult: int, deterministic: bool) -> dict[str, Any]:
-    """Everything that defines a run besides its seed (what the resume hash covers)."""
-    return dict(case=case, variant=variant, mult=mult, deterministic=deterministic, eval=EVAL)
+    """Everything that defines a run besides its seed (what the resume hash covers; a preset expanded)."""
+    return dict(case=case, variant=expand_variant(variant), mult=mult, deterministic=deterministic, eval=EVAL)
 
 
 def config_hash(config: dict[str, Any]) -> str:

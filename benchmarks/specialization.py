@@ -65,6 +65,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from learning import (
     bootstrap_ci,
     config_hash,
+    expand_variant,
     iqm,
     load_results,
     metadata,
@@ -238,17 +239,6 @@ def evaluate_specialization(model: Any, task: dict[str, Any], seed: int) -> dict
     for name in task["labels"]:
         result[f"nmi_{name}"] = normalized_mutual_information(step_chosen, env_major(labels[name]))
     return result
-
-
-def expand_variant(variant: dict[str, Any]) -> dict[str, Any]:
-    """:return: the variant with its ``"preset"`` expanded (``sb3_primitives.presets``; the variant's own keys win)"""
-    from sb3_primitives.presets import preset
-
-    variant = copy.deepcopy(variant)
-    if "preset" in variant:
-        expanded = preset(variant.pop("preset"), variant.pop("policy_kwargs", None))
-        variant = {**expanded, **variant}
-    return variant
 
 
 def run_hash(config: dict[str, Any]) -> str:

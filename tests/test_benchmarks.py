@@ -63,6 +63,24 @@ def test_model_kwargs(learning):
     assert name == "k2" and value == {"policy_kwargs": {"n_primitives": 2}}
 
 
+
+def test_model_kwargs_preset(learning, monkeypatch):
+    """A variant's "preset" is expanded under its own keys, and the resume hash covers the preset's keys."""
+    from sb3_primitives import presets
+
+    case = dict(kwargs=dict(gamma=0.9), policy_kwargs=dict(net_arch=[8]))
+    variant = {"preset": "competition", "policy_kwargs": {"n_primitives": 2}, "balance_coef": 0.5}
+    _, kwargs = learning.model_kwargs(case, variant)
+    assert kwargs["balance_coef"] == 0.5 and kwargs["coherence_coef"] == presets.PRESETS["competition"]["coherence_coef"]
+    assert kwargs["policy_kwargs"] == {"net_arch": [8], "temperature": "auto", "target_alpha_entropy": 0.2, "n_primitives": 2}
+    plain = learning.config_hash(learning.run_config(case, {"beta_ind": 0.0}, 1, False))
+    assert plain == learning.config_hash(dict(case=case, variant={"beta_ind": 0.0}, mult=1, deterministic=False,
+                                              eval=learning.EVAL))  # fmt: skip  (hashes of older results unchanged)
+    before = learning.config_hash(learning.run_config(case, variant, 1, False))
+    monkeypatch.setitem(presets.PRESETS, "competition", dict(presets.PRESETS["competition"], coherence_coef=0.5))
+    assert learning.config_hash(learning.run_config(case, variant, 1, False)) != before
+
+
 @pytest.mark.slow
 def test_end_to_end_and_resume(learning, tmp_path, monkeypatch, capsys):
     tiny = dict(learning.HYPERPARAMS["identity_discrete-a2c"], budget=100, final_episodes=2, checkpoint_episodes=1)
