@@ -57,6 +57,7 @@ class Variant:
     algo: Callable[..., Any]
     policy: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    kwargs: dict[str, Any] = field(default_factory=dict)  # the algorithm's other keywords
 
 
 @dataclass
@@ -79,6 +80,12 @@ def _recurrent_ppo() -> Callable[..., Any]:
     return RecurrentPPO
 
 
+def _preset(name: str, n_primitives: int, **overrides: Any) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:return: a preset's policy keywords (with ``n_primitives``) and its other keywords (``overrides`` over them)"""
+    kwargs = {**sb3_primitives.preset(name, policy_kwargs={"n_primitives": n_primitives}), **overrides}
+    return kwargs.pop("policy_kwargs"), kwargs
+
+
 CASES: dict[str, Callable[[], Case]] = {
     "cartpole": lambda: Case(
         "CartPole-v1 (MlpPolicy, 64-64; n_steps 256, batch 256)",
@@ -90,6 +97,13 @@ CASES: dict[str, Callable[[], Case]] = {
             Variant("SB3 PPO", sb3.PPO, "MlpPolicy"),
             *(Variant(f"PrimitivesPPO K={k}", PPO, "MlpPolicy", {"n_primitives": k}) for k in (1, 4, 16)),
             Variant("K=4, fused Adam (opt-in)", PPO, "MlpPolicy", {"n_primitives": 4, **FUSED_ADAM}),
+            Variant("K=4, competition preset", PPO, "MlpPolicy", *_preset("competition", n_primitives=4)),
+            Variant(
+                "K=4, competition preset without its cap",
+                PPO,
+                "MlpPolicy",
+                *_preset("competition", n_primitives=4, selection_grad_ratio=None),
+            ),
         ],
         [("PrimitivesPPO K=4", "SB3 PPO", 0.8), ("PrimitivesPPO K=16", "PrimitivesPPO K=1", 0.5)],
         {f"PrimitivesPPO K={k}": k for k in (1, 4, 16)},
@@ -197,6 +211,7 @@ def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int,
         n_epochs=4,
         seed=seed,
         policy_kwargs=dict(variant.policy_kwargs),
+        **variant.kwargs,
     )
     model.learn(n_envs * case.n_steps)  # warm-up iteration (allocations, first dispatches)
     rollout, update = [0.0], [0.0]
