@@ -18,6 +18,9 @@ python benchmarks/specialization.py --tasks twocontext fourrooms2 --seeds 5 6 7 
   --variant "comp_nocap={$R, \"selection_grad_ratio\": null}" --variant "comp_r1={$R, \"selection_grad_ratio\": 1.0}"
 python benchmarks/specialization.py --tasks bandits fourrooms4 --seeds 5 6 7 8 9 --out s_heldout2.json --resume \
   --variants comp_r1 --variant "comp_r1={$R, \"selection_grad_ratio\": 1.0}"
+python benchmarks/specialization.py --tasks fourrooms4 fourrooms2 bandits --seeds 0 1 2 3 4 --out s_k4.json --variants comp_r1_k4 \
+  --variant 'comp_r1_k4={"preset": "competition", "selection_grad_ratio": 1.0, "policy_kwargs": {"n_primitives": 4}}'
+python benchmarks/specialization.py --tasks unlockpickup --variants competition --seeds 0 --out s_unlock.json  # the 0.9 preset
 # merged into specialization_v0_9_grad_ratio.json (runs and meta lists concatenated), with comp_h50 / comp_h50_k4
 # from specialization_v0_9_horizon.json
 # The learning benchmark, quick mode (learning_quick_competition_v0_9.*; K=4, the benchmark's default):
