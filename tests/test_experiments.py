@@ -323,3 +323,37 @@ def test_mlsh_method(tmp_path):
     assert (RunSpec(get_experiment("bandits"), "mlsh", 0, protocol).folder(tmp_path) / "result.json").is_file()
     with pytest.raises(OptionError, match="MLSH meta-trains over a distribution of tasks"):
         check_methods(get_experiment("fourrooms_continual"), ["mlsh"])
+
+
+def test_competition_method(tmp_path):
+    """`competition` is the paper's method with preset("competition"): its model has the preset's keys (over the
+    experiment's), `--hyperparams` still override them, and the README table gives it rows of its own against the
+    baselines, beside `primitives` (not against it)."""
+    from sb3_primitives import preset
+
+    spec = RunSpec(get_experiment("bandits"), "competition", 0, TINY)
+    env, _ = runner._train_env(spec, 0, TINY.eval_freq)
+    model = runner._new_model(spec, 0, env)
+    keys = preset("competition")
+    assert model.selection_grad_ratio == keys["selection_grad_ratio"] and model.balance_horizon == keys["balance_horizon"]
+    assert model.coherence_coef == keys["coherence_coef"] and model.policy.ensemble.auto_temperature
+    assert (
+        model.policy.ensemble.n_primitives == 2
+        and model.learning_rate == get_experiment("bandits").hyperparams["learning_rate"]
+    )
+    override = RunSpec(
+        get_experiment("bandits"), "competition", 0, Protocol(budget=128, eval_freq=64, hyperparams=dict(coherence_coef=0.0))
+    )
+    assert runner._new_model(override, 0, env).coherence_coef == 0.0
+    assert runner._new_model(RunSpec(get_experiment("bandits"), "primitives", 0, TINY), 0, env).selection_grad_ratio is None
+    env.close()
+    budget = 1000
+    for method, offset in (("primitives", 0.0), ("competition", 0.05), ("flat_transfer", 0.3)):
+        for seed in range(3):
+            s = [1.0 - offset, 0.9 - offset, 0.6 - offset]
+            write_fixture(tmp_path, method, seed, s, [budget] * 3, [False] * 3, budget)
+    table = tmp_path / "README_table.md"
+    write_report(tmp_path, reps=100, figures=False)
+    rows = [line for line in table.read_text().splitlines() if line.startswith("| fourrooms_continual")]
+    assert len(rows) == 2  # primitives vs flat_transfer, competition vs flat_transfer
+    assert "| competition: " in rows[1] and "| flat_transfer: " in rows[1] and "| competition: " not in rows[0]

@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 from sb3_primitives.common.checks import OptionError, check_bool, check_choice, check_float, check_int, check_optional
+from sb3_primitives.presets import preset
 from sb3_primitives.tools.continual import FOUR_ROOMS_THRESHOLDS
 
 ENTRIES = ("new", "continue", "transfer", "copy", "copies")
@@ -205,6 +206,7 @@ class Method:
     :param carry: Whether the model moves from phase to phase (False: every phase starts afresh)
     :param policy_kwargs: Added to the experiment's primitives ``policy_kwargs``
     :param description: One line
+    :param hyperparams: Added to the experiment's algorithm keywords (before ``--hyperparams``)
     """
 
     name: str
@@ -212,6 +214,7 @@ class Method:
     carry: bool
     description: str
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
+    hyperparams: dict[str, Any] = field(default_factory=dict)
 
     def entry(self, phase: Phase) -> str:
         """:return: The phase's entry for this method"""
@@ -223,6 +226,8 @@ class Method:
             return "continue"  # transfer_to_env takes ActorCriticPolicy models; same spaces: the same model
         return phase.entry
 
+
+COMPETITION = preset("competition")
 
 #: every method an experiment can run, by its name on the command line (``--methods``)
 METHODS: dict[str, Method] = {
@@ -236,6 +241,14 @@ METHODS: dict[str, Method] = {
             True,
             "primitives with a learned gate (the paper's explicit high-level policy)",
             dict(gating="learned"),
+        ),
+        Method(
+            "competition",
+            "primitives",
+            True,
+            "the paper's method with preset('competition'): a sharp, balanced, persistent selection (docs/DESIGN.md §1)",
+            COMPETITION["policy_kwargs"],
+            {k: v for k, v in COMPETITION.items() if k != "policy_kwargs"},
         ),
         Method("recurrent", "recurrent", True, "recurrent primitives (a GRU per primitive, appendix observation-rnn)"),
         Method("flat", "flat", False, "stock SB3 A2C / PPO trained afresh on every phase"),

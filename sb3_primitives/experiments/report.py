@@ -48,8 +48,12 @@ def load_runs(out: str | os.PathLike) -> dict[str, dict[str, list[dict[str, Any]
     return runs
 
 
+#: the package's methods, in the README table's "ours" column (each against every other method of its experiment)
+OURS = ("primitives", "competition")
+
+
 def _order(methods: list[str]) -> list[str]:
-    return sorted(methods, key=lambda m: (m != "primitives", m))
+    return sorted(methods, key=lambda m: (m not in OURS, OURS.index(m) if m in OURS else 0, m))
 
 
 def _fmt(value: float | None, digits: int = 2) -> str:
@@ -395,20 +399,22 @@ def readme_table(summaries: list[dict[str, Any]]) -> str:
     ]
     for summary in summaries:
         methods = list(summary["methods"])
-        ours = "primitives" if "primitives" in methods else methods[0]
+        ours_methods = [m for m in OURS if m in methods] or methods[:1]
         experiment = summary["experiment"]
-        seeds = summary["methods"][ours]["n_seeds"]
-        for baseline in methods:
-            if baseline == ours or (ours, baseline) not in summary["improvement"]:
-                continue
-            p, ci = summary["improvement"][(ours, baseline)]
-            _, text = verdict(summary, ours, baseline)
-            n = min(seeds, summary["methods"][baseline]["n_seeds"])
-            lines.append(
-                f"| {experiment['name']} | {experiment['paper']} | {_frames_text(summary['budget'])} per phase / "
-                f"{seeds} seed{'s' if seeds != 1 else ''} | {_ours_text(summary, ours)} | {baseline}: "
-                f"{_ours_text(summary, baseline)} | {_with_ci(p, ci, n)} | {text} |"
-            )
+        for ours in ours_methods:
+            seeds = summary["methods"][ours]["n_seeds"]
+            label = "" if ours == "primitives" else f"{ours}: "
+            for baseline in methods:
+                if baseline in ours_methods or (ours, baseline) not in summary["improvement"]:
+                    continue
+                p, ci = summary["improvement"][(ours, baseline)]
+                _, text = verdict(summary, ours, baseline)
+                n = min(seeds, summary["methods"][baseline]["n_seeds"])
+                lines.append(
+                    f"| {experiment['name']} | {experiment['paper']} | {_frames_text(summary['budget'])} per phase / "
+                    f"{seeds} seed{'s' if seeds != 1 else ''} | {label}{_ours_text(summary, ours)} | {baseline}: "
+                    f"{_ours_text(summary, baseline)} | {_with_ci(p, ci, n)} | {text} |"
+                )
     return "\n".join(lines) + "\n"
 
 

@@ -100,6 +100,7 @@ def _new_model(spec: RunSpec, phase_index: int, env: VecEnv) -> BaseAlgorithm:
         hyperparams = dict(PPO_OPTION_CRITIC)
     if method.family == "mlsh":
         hyperparams = dict(PPO_MLSH)
+    hyperparams.update(method.hyperparams)
     hyperparams.update(spec.protocol.hyperparams)
     policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) else "MlpPolicy"
     cls = _algo_class(experiment, method)
