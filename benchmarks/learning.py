@@ -638,6 +638,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--variant", action="append", type=parse_variant, default=[], metavar="NAME=JSON")
     parser.add_argument("--x2", nargs="*", default=list(X2_VARIANTS), metavar="VARIANT",
                         help="variants also run at 2x the budget (default: default; no names: none)")  # fmt: skip
+    parser.add_argument("--x2-only", action="store_true",
+                        help="the --x2 variants run at 2x only (their curves pass through the 1x budget)")  # fmt: skip
     parser.add_argument("--budget", action="append", type=parse_budget, default=[], metavar="CASE=FRAMES",
                         help="a case's budget instead of its own (over --quick's; part of the configuration)")  # fmt: skip
     parser.add_argument("--deterministic", action="store_true", help="evaluate every variant with its mode")
@@ -671,7 +673,8 @@ def main(argv: Sequence[str] | None = None) -> None:
     default_cases = QUICK["budgets"] if args.quick else [n for n in cases if n not in OPT_IN_CASES]
     selected = select_cases(args.cases, list(cases if args.cases else default_cases))
     seeds = args.seeds if args.seeds is not None else list(QUICK["seeds"] if args.quick else FULL_SEEDS)
-    order = [(n, 1) for n in names] + [(n, 2) for n in names if n in args.x2 and n != "stock"]
+    doubled = [n for n in names if n in args.x2 and n != "stock"]
+    order = [(n, 1) for n in names if not (args.x2_only and n in doubled)] + [(n, 2) for n in doubled]
     configs = {
         (c, v, m): run_config(cases[c], variants[v], m, args.deterministic) for c in selected for v, m in order
     }

@@ -99,6 +99,10 @@ def test_end_to_end_and_resume(learning, tmp_path, monkeypatch, capsys):
     learning.main([*args, "--resume"])
     assert "0 runs to do" in capsys.readouterr().out
     assert len(_runs(out)) == 3
+    # --x2-only: the doubled variants at 2x only (stock keeps its 1x run)
+    only = str(tmp_path / "x2_only.json")
+    learning.main([*args[:-1], only, "--x2-only"])
+    assert sorted((r["variant"], r["mult"]) for r in _runs(only)) == [("k1_flat", 2), ("stock", 1)]
 
 
 def test_specialization_benchmark_end_to_end(tmp_path, capsys, monkeypatch):
