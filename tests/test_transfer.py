@@ -146,11 +146,14 @@ def test_combine_policies_returns_a_policy():
 
 
 def test_combined_model_trains_saves_and_loads(tmp_path):
-    model = A2C("MlpPolicy", "CartPole-v1", n_steps=8, seed=0, policy_kwargs=small_kwargs())
+    model = A2C("MlpPolicy", "CartPole-v1", n_steps=8, seed=0, balance_coef=1.0, balance_horizon=4,
+                policy_kwargs=small_kwargs())  # fmt: skip
     model.learn(64)
+    assert model.balance_usage is not None and len(model.balance_usage) == 2  # the balance's running usage
     combined = combine(model, model)
+    assert combined.balance_usage is None  # of 2 other primitives: it starts again uniform over the 4
     combined.learn(64)
-    assert combined.rollout_buffer.alphas.shape[-1] == 4
+    assert combined.rollout_buffer.alphas.shape[-1] == 4 and len(combined.balance_usage) == 4
     combined.save(tmp_path / "combined.zip")
     loaded = A2C.load(tmp_path / "combined.zip", env=gym.make("CartPole-v1"))
     assert loaded.policy.n_primitives == 4

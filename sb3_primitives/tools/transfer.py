@@ -196,6 +196,9 @@ def _new_model(
         data["observation_space"] = observation_space
     new.__dict__.update(data)
     new._setup_model()
+    usage = getattr(new, "balance_usage", None)
+    if usage is not None and len(usage) != new.policy.n_primitives:
+        new.balance_usage = None  # the balance's running usage was of other primitives: it starts again uniform
     return new
 
 
