@@ -153,9 +153,10 @@ def test_callback_after_eval(trained, tmp_path):
     model.learn(2 * N_ENVS * N_STEPS, callback=evaluation, reset_num_timesteps=False)
     records = load_usage(str(tmp_path))
     assert len(records) == 2 and all(r["phase"] == "eval" and r["task"] == "v1" for r in records)
-    assert all(r["n_steps"] == 60 for r in records)  # 2 episodes of 30 steps (a random walk rarely finds the goal)
-    saved = UsageEvaluation.load(str(tmp_path / EVAL_FILE))
-    assert saved.statistics() == {k: v for k, v in records[-1].items() if k not in ("phase", "timesteps", "task")}
+    last = UsageEvaluation.load(str(tmp_path / EVAL_FILE))  # its own 2 episodes on the EvalCallback's env (<= 30 steps)
+    assert len(last.episode_lengths) == 2 and records[-1]["n_steps"] == last.episode_lengths.sum() <= 60
+    assert all(2 <= r["n_steps"] <= 60 for r in records)
+    assert last.statistics() == {k: v for k, v in records[-1].items() if k not in ("phase", "timesteps", "task")}
 
 
 def test_bad_task():
