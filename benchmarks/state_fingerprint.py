@@ -6,6 +6,10 @@ the files. Only the package's public names are used, so the script runs on every
 
     python benchmarks/state_fingerprint.py --out before.json
     python benchmarks/state_fingerprint.py --compare before.json
+    python benchmarks/state_fingerprint.py --preset competition --out competition.json  # 0.9+
+
+``--preset NAME`` builds the primitives' algorithms (PPO, A2C and the recurrent ones) with ``preset(NAME)``'s keys;
+Option-Critic and MLSH have no presets.
 """
 
 from __future__ import annotations
@@ -36,9 +40,11 @@ CASES: dict[str, tuple[type, str, dict[str, Any]]] = {
 }
 
 
-def fingerprint(name: str, timesteps: int) -> dict[str, str]:
+def fingerprint(name: str, timesteps: int, preset: str | None = None) -> dict[str, str]:
     """:return: sha256 of the parameters (sorted names, float64 bytes) and of 32 deterministic actions."""
     cls, env_id, kwargs = CASES[name]
+    if preset is not None and cls not in (OptionCriticPPO, MLSHPPO):
+        kwargs = {**kwargs, **sb3_primitives.preset(preset)}
     th.manual_seed(0)
     model = cls("MlpPolicy", gym.make(env_id), seed=0, device="cpu", **kwargs)
     model.learn(timesteps)
@@ -62,10 +68,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     parser.add_argument("--out", help="write the fingerprints to this JSON file")
     parser.add_argument("--compare", help="compare with this JSON file; exit 1 on a difference")
+    parser.add_argument("--preset", help="the primitives' algorithms with this preset's keys (0.9+)")
     args = parser.parse_args(argv)
     th.set_num_threads(1)
     result = {"version": sb3_primitives.__version__, "timesteps": args.timesteps,
-              "fingerprints": {name: fingerprint(name, args.timesteps) for name in args.cases}}
+              "fingerprints": {name: fingerprint(name, args.timesteps, args.preset) for name in args.cases}}
     for name, prints in result["fingerprints"].items():
         print(f"{name:26s} params {prints['params'][:16]}  actions {prints['actions'][:16]}")
     if args.out:

@@ -232,3 +232,16 @@ def test_throughput_marginal_bounds(throughput):
     lines = throughput.marginal_bounds(case, {n: throughput.Measurement(1e6 / t, 0.0, 0.0) for n, t in cheap.items()})
     assert all("(within)" in line for line in lines[1:]) and len(lines) == 3
     assert throughput.marginal_bounds(throughput.CASES["minigrid"](), best) == []  # no rows of several K
+
+
+def test_state_fingerprint_preset():
+    """benchmarks/state_fingerprint.py: a seeded run's fingerprint repeats; --preset changes the primitives' runs only."""
+    spec = importlib.util.spec_from_file_location(
+        "benchmarks_state_fingerprint", os.path.join(ROOT, "benchmarks", "state_fingerprint.py")
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    plain = module.fingerprint("ppo_cartpole", 64)
+    assert module.fingerprint("ppo_cartpole", 64) == plain
+    assert module.fingerprint("ppo_cartpole", 64, "competition")["params"] != plain["params"]
+    assert module.fingerprint("option_critic_cartpole", 64, "competition") == module.fingerprint("option_critic_cartpole", 64)
