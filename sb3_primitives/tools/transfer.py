@@ -198,7 +198,7 @@ def _new_model(
     new._setup_model()
     usage = getattr(new, "balance_usage", None)
     if usage is not None and len(usage) != new.policy.n_primitives:
-        new.balance_usage = None  # the balance's running usage was of other primitives: it starts again uniform
+        new.__dict__["balance_usage"] = None  # the balance's running usage was of other primitives: uniform again
     return new
 
 
