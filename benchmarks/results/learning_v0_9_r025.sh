@@ -37,3 +37,6 @@ python benchmarks/specialization.py --tasks twocontext fourrooms2 bandits fourro
   --variants comp_r025 --variant "comp_r025={$R, \"selection_grad_ratio\": 0.25}"
 python benchmarks/specialization.py --tasks twocontext fourrooms2 bandits fourrooms4 --seeds 5 6 7 8 9 --out sp_def.json --variants default
 python benchmarks/specialization.py --tasks twocontext fourrooms2 bandits fourrooms4 --seeds 0 1 2 3 4 --out sp_def.json --variants k4
+#    every value head on R / K instead of its share (the buffer patched; variant renamed uniform_values_r025)
+python benchmarks/results/learning_v0_9_pendulum_uniform_values.py benchmarks/learning.py --cases pendulum-ppo --seeds 0 1 \
+  --out pend_uv.json --resume --x2 --variants uv025 --variant "uv025={$Q}"
