@@ -8,3 +8,7 @@ sb3-primitives reproduce bandits --methods primitives flat_transfer --seeds 0 1 
     --budget 100000 --eval-freq 25000 --out $OUT --n-jobs 2
 sb3-primitives reproduce fourrooms_continual --methods primitives flat_transfer --seeds 0 1 2 3 4 \
     --budget 100000 --eval-freq 25000 --out $OUT --n-jobs 2
+# 1M frames per phase (issue 25): the bandits, the defaults (primitives), the competition preset and the flat transfer
+# baseline; results in 1M/ (its README_table.md: sb3-primitives reproduce --report benchmarks/results/reproduction/1M)
+sb3-primitives reproduce bandits --methods flat_transfer primitives competition --seeds 0 1 2 3 4 \
+    --budget 1000000 --out $OUT/1M --n-jobs 2
