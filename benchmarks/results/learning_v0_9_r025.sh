@@ -40,3 +40,6 @@ python benchmarks/specialization.py --tasks twocontext fourrooms2 bandits fourro
 #    every value head on R / K instead of its share (the buffer patched; variant renamed uniform_values_r025)
 python benchmarks/results/learning_v0_9_pendulum_uniform_values.py benchmarks/learning.py --cases pendulum-ppo --seeds 0 1 \
   --out pend_uv.json --resume --x2 --variants uv025 --variant "uv025={$Q}"
+#    a softer target entropy (0.4 of ln K instead of 0.2), one process per seed
+python benchmarks/learning.py --cases pendulum-ppo --seeds 0 --out pend_t0.json --resume --x2 --variants p_t04 \
+  --variant "p_t04={$Q, \"policy_kwargs\": {\"target_alpha_entropy\": 0.4}}"   # and --seeds 1 --out pend_t1.json
