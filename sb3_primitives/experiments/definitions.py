@@ -227,7 +227,7 @@ class Method:
         return phase.entry
 
 
-COMPETITION = preset("competition")
+_COMPETITION = preset("competition")  # the reproduce method of that name
 
 #: every method an experiment can run, by its name on the command line (``--methods``)
 METHODS: dict[str, Method] = {
@@ -247,8 +247,8 @@ METHODS: dict[str, Method] = {
             "primitives",
             True,
             "the paper's method with preset('competition'): a sharp, balanced, persistent selection (docs/DESIGN.md §1)",
-            COMPETITION["policy_kwargs"],
-            {k: v for k, v in COMPETITION.items() if k != "policy_kwargs"},
+            _COMPETITION["policy_kwargs"],
+            {k: v for k, v in _COMPETITION.items() if k != "policy_kwargs"},
         ),
         Method("recurrent", "recurrent", True, "recurrent primitives (a GRU per primitive, appendix observation-rnn)"),
         Method("flat", "flat", False, "stock SB3 A2C / PPO trained afresh on every phase"),
