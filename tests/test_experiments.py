@@ -357,3 +357,15 @@ def test_competition_method(tmp_path):
     rows = [line for line in table.read_text().splitlines() if line.startswith("| fourrooms_continual")]
     assert len(rows) == 2  # primitives vs flat_transfer, competition vs flat_transfer
     assert "| competition: " in rows[1] and "| flat_transfer: " in rows[1] and "| competition: " not in rows[0]
+
+
+@pytest.mark.parametrize("name", ["minigrid_retrain", "minigrid_copy_combine"])
+def test_minigrid_transfer_claims_frames_to_threshold_on_b(name):
+    """The claim "more sample efficient on B" is ranked by frames to B's threshold (B ends there, as Four-rooms' stages do):
+    at 1M frames per phase every method's final success on B is 1.0 and cannot rank them."""
+    from sb3_primitives.experiments.definitions import B_THRESHOLD
+
+    experiment = get_experiment(name)
+    a, b = experiment.phases
+    assert experiment.claim_metric == "frames" and experiment.score_keys == ("B",)
+    assert a.threshold is None and (b.threshold, b.stop_at_threshold) == (B_THRESHOLD, True)

@@ -326,6 +326,9 @@ def _bandits() -> Experiment:
 
 
 TASK_A, TASK_B, TASK_C = "Primitives-Pickup-v0", "Primitives-Unlock-v0", "Primitives-UnlockPickup-v0"
+#: "More sample efficient on B" (the paper's curves) as frames to this success on B (the paper gives no number); B ends
+#: there, as Four-rooms' stages do: at 1M frames a flat transfer saturates B (1.0 by 200k), so final success cannot rank
+B_THRESHOLD = 0.9
 _MINIGRID = dict(
     algo="a2c",
     hyperparams=A2C_PAPER,
@@ -343,10 +346,14 @@ def _retrain() -> Experiment:
         name="minigrid_retrain",
         title="MiniGrid retrain: 2 primitives on A (Pickup), transferred to B (Unlock)",
         paper="§4.2 Fig. multitask training (bottom left): the primitives are more sample efficient on B than transfer A2C",
-        phases=(Phase("A", TASK_A, entry="new"), Phase("B", TASK_B, entry="transfer")),
+        phases=(
+            Phase("A", TASK_A, entry="new"),
+            Phase("B", TASK_B, entry="transfer", threshold=B_THRESHOLD, stop_at_threshold=True),
+        ),
         policy_kwargs=dict(),
         flat_policy_kwargs=dict(),
         score_keys=("B",),
+        claim_metric="frames",
         **_MINIGRID,  # type: ignore[arg-type]
     )
 
@@ -357,10 +364,14 @@ def _copy_combine() -> Experiment:
         title="MiniGrid copy and combine: 2 primitives on A, copied to 4, trained on B",
         paper="§4.2 Fig. multitask training (bottom middle): the copied four-primitive model is more sample efficient on "
         "B than the baselines",
-        phases=(Phase("A", TASK_A, entry="new"), Phase("B", TASK_B, entry="copy", n_primitives=4)),
+        phases=(
+            Phase("A", TASK_A, entry="new"),
+            Phase("B", TASK_B, entry="copy", n_primitives=4, threshold=B_THRESHOLD, stop_at_threshold=True),
+        ),
         policy_kwargs=dict(),
         flat_policy_kwargs=dict(),
         score_keys=("B",),
+        claim_metric="frames",
         default_methods=("primitives", "primitives_scratch", "flat_transfer"),
         unsupported=_NO_OC_COPY,
         **_MINIGRID,  # type: ignore[arg-type]
