@@ -277,6 +277,40 @@ def test_sigint_reproduce_keeps_finished_runs(tmp_path):
     assert (first / "result.json").read_text() == result
 
 
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs (a zombie does not: a container's init may never reap it)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads the workers' pids from Linux's /proc")
+def test_sigterm_reproduce_stops_its_workers(tmp_path):
+    """SIGTERM to `reproduce --n-jobs 2` stops its pool's workers too (they ran on as orphans, writing results)."""
+    argv = [*REPRODUCE, "--budget", "4096", "--seeds", "0", "1", "--n-jobs", "2", "--out", str(tmp_path)]
+    process = popen(*argv)
+    for seed in (0, 1):
+        wait_for(tmp_path / "bandits" / "primitives" / f"seed_{seed}" / "state.json", process)
+    children = Path(f"/proc/{process.pid}/task/{process.pid}/children").read_text().split()
+    workers = [int(pid) for pid in children if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes()]
+    assert len(workers) == 2
+    try:
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)  # (orphaned workers would hold its stderr open)
+        assert process.returncode == 128 + signal.SIGTERM and "interrupted: every run keeps its last checkpoint" in err
+        deadline = time.monotonic() + 10
+        while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(_alive(pid) for pid in workers)
+    finally:  # a failure leaves no process behind
+        for pid in filter(_alive, workers):
+            os.kill(pid, signal.SIGKILL)
+        process.kill()
+    assert not (tmp_path / "bandits" / "primitives" / "seed_1" / "result.json").exists()  # stopped, resumable
+
+
 # --- Ray: a task that raises, a worker that dies ------------------------------------------------------------------------
 def flaky_run_spec(spec, out, progress_bar=False):
     """Seed 1 fails its first attempt (seed 1: the task raises; seed 2: its worker process dies)."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import signal
 import sys
 from typing import Any
 
@@ -121,9 +122,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
         )
     except OptionError as error:
         raise CLIError(str(error)) from None
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as error:
         print("interrupted: every run keeps its last checkpoint; the same command continues them", file=sys.stderr)
-        return 130
+        return 128 + (signal.SIGTERM if isinstance(error, runner.Terminated) else signal.SIGINT)
     failed = [o for o in outcomes if o["status"] == "failed"]
     if not args.no_report:
         try:

@@ -29,10 +29,13 @@ from __future__ import annotations
 import importlib
 import os
 import shutil
+import signal
+import threading
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from functools import partial
 from multiprocessing import get_context
 from pathlib import Path
@@ -517,7 +520,7 @@ def _run_specs(
         for spec in specs:
             done(_run_spec(spec, out, progress_bar))
     else:
-        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=n_jobs, mp_context=get_context("spawn")) as pool, _terminate_raises():
             futures = [pool.submit(_run_spec, spec, out) for spec in specs]
             try:
                 for future in as_completed(futures):
@@ -525,7 +528,43 @@ def _run_specs(
             except KeyboardInterrupt:  # the runs keep their last checkpoints; a rerun continues them
                 for future in futures:
                     future.cancel()
+                _stop_workers(pool)
                 raise
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM reached :func:`run_all`'s process pool: handled as an interrupt (the workers are stopped too)."""
+
+
+@contextmanager
+def _terminate_raises() -> Iterator[None]:
+    """
+    SIGTERM raises :class:`Terminated` in this process while the pool runs (main thread only). By default it ended
+    the parent alone: its workers ran on as orphans, writing into the results folder, and took the runs already
+    queued to them.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Terminated(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's worker processes now (an interrupted run continues from its last checkpoint)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        terminate()
+        return
+    for process in list((getattr(pool, "_processes", None) or {}).values()):  # Python < 3.14: the pool's own table
+        process.terminate()
 
 
 def _one_line(error: BaseException, limit: int = 300) -> str:
@@ -548,6 +587,7 @@ __all__ = [
     "BACKENDS",
     "ConfigMismatch",
     "RunSpec",
+    "Terminated",
     "derived_seed",
     "make_specs",
     "run_all",
