@@ -19,7 +19,12 @@ the update (``train``). Each table ends with what 10M frames (the paper's MiniGr
 and, where it has rows of several K, the **marginal cost of one primitive** (us per frame, from the two largest K) and
 the largest marginal cost at which each target can be met: a row of K primitives costs at least its reference's time
 plus ``K - K_ref`` marginal costs (``K_ref = 1`` against stock SB3: K=1 no dearer than stock). A target whose
-allowance is below the measured cost needs less work per primitive; less overhead alone cannot meet it.
+allowance is below the measured cost needs less work per primitive; less overhead alone cannot meet it. The
+columns ``MFLOP/f`` (torch's ``FlopCounterMode`` over one more, untimed, iteration: the matmuls and convolutions of
+the rollout and the update) and ``update GFLOP/s`` (the update's FLOPs over its time) say how much of a row's time is
+arithmetic; the line "matmul arithmetic of one primitive" times the FLOPs one primitive adds at the machine's
+batched-matmul rate (``torch.bmm`` on the stacked trunks' layer shape, measured in the same run): the part of the
+marginal cost that no reduction of overhead removes.
 
     python benchmarks/throughput.py                       # every table (about 10 minutes)
     python benchmarks/throughput.py --cases cartpole --repeats 2
@@ -37,6 +42,7 @@ from typing import Any
 import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
+from torch.utils.flop_counter import FlopCounterMode
 
 import sb3_primitives
 from sb3_primitives import PPO
@@ -182,6 +188,13 @@ class Measurement:
     fps: float
     rollout_us: float
     update_us: float
+    rollout_flops: float = 0.0  # per frame (torch's FlopCounterMode: matmuls and convolutions, forward and backward)
+    update_flops: float = 0.0
+
+    @property
+    def update_gflops(self) -> float:
+        """The update's arithmetic rate, GFLOP per second of update time (0 when not counted)."""
+        return self.update_flops / self.update_us / 1e3 if self.update_us > 0 else 0.0
 
 
 def _timed(method: Callable[..., Any], total: list[float]) -> Callable[..., Any]:
@@ -197,10 +210,22 @@ def _timed(method: Callable[..., Any], total: list[float]) -> Callable[..., Any]
     return wrapper
 
 
+def _counted(method: Callable[..., Any], total: list[float]) -> Callable[..., Any]:
+    """:return: ``method`` adding the FLOPs it runs (torch's ``FlopCounterMode``) to ``total[0]``"""
+
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with FlopCounterMode(display=False) as counter:
+            out = method(*args, **kwargs)
+        total[0] += counter.get_total_flops()
+        return out
+
+    return wrapper
+
+
 def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int, seed: int) -> Measurement:
     """
-    :return: frames per second of ``learn(timesteps)`` after one warm-up rollout and update, and the time per frame
-        of its rollouts and of its updates
+    :return: frames per second of ``learn(timesteps)`` after one warm-up rollout and update, the time per frame of
+        its rollouts and of its updates, and the FLOPs per frame of each (counted over one more, untimed, iteration)
     """
     env = make_vec_env(case.env_id, n_envs=n_envs, seed=seed)
     model = variant.algo(
@@ -214,6 +239,12 @@ def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int,
         **variant.kwargs,
     )
     model.learn(n_envs * case.n_steps)  # warm-up iteration (allocations, first dispatches)
+    collect, train = model.collect_rollouts, model.train
+    rollout_flops, update_flops = [0.0], [0.0]
+    model.collect_rollouts, model.train = _counted(collect, rollout_flops), _counted(train, update_flops)
+    model.learn(n_envs * case.n_steps, reset_num_timesteps=False)  # one iteration counted, not timed
+    model.collect_rollouts, model.train = collect, train
+    counted = n_envs * case.n_steps
     rollout, update = [0.0], [0.0]
     model.collect_rollouts = _timed(model.collect_rollouts, rollout)
     model.train = _timed(model.train, update)
@@ -221,13 +252,29 @@ def frames_per_second(case: Case, variant: Variant, timesteps: int, n_envs: int,
     model.learn(timesteps, reset_num_timesteps=False)
     rate = timesteps / (time.perf_counter() - start)
     env.close()
-    return Measurement(rate, rollout[0] / timesteps * 1e6, update[0] / timesteps * 1e6)
+    return Measurement(
+        rate, rollout[0] / timesteps * 1e6, update[0] / timesteps * 1e6, rollout_flops[0] / counted, update_flops[0] / counted
+    )
 
 
-def marginal_bounds(case: Case, best: dict[str, Measurement]) -> list[str]:
+def matmul_rate(batch: int, width: int, n: int, seconds: float = 0.3) -> float:
+    """:return: GFLOP/s of ``torch.bmm`` on ``(n, batch, width) @ (n, width, width)`` (a stacked trunk's layer)"""
+    x, w = th.randn(n, batch, width), th.randn(n, width, width)
+    for _ in range(10):
+        th.bmm(x, w)
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        th.bmm(x, w)
+        calls += 1
+    return 2 * n * batch * width * width * calls / (time.perf_counter() - start) / 1e9
+
+
+def marginal_bounds(case: Case, best: dict[str, Measurement], matmul_gflops: float | None = None) -> list[str]:
     """
-    :return: lines: the marginal cost of one primitive (us per frame, from the two largest K of the case) and, per
-        target whose row has a K, the largest marginal cost at which it can be met (module docstring)
+    :param matmul_gflops: The machine's batched-matmul rate (:func:`matmul_rate`); None: no arithmetic line
+    :return: lines: the marginal cost of one primitive (us per frame, from the two largest K of the case), the time
+        of the matmul FLOPs it adds at ``matmul_gflops``, and, per target whose row has a K, the largest marginal cost
+        at which it can be met (module docstring)
     """
     rows = sorted((k, name) for name, k in case.n_primitives.items() if name in best)
     if len(rows) < 2:
@@ -236,6 +283,16 @@ def marginal_bounds(case: Case, best: dict[str, Measurement]) -> list[str]:
     us = {name: 1e6 / m.fps for name, m in best.items()}
     marginal = (us[row_b] - us[row_a]) / (k_b - k_a)
     lines = [f"marginal cost of one primitive ({row_a} -> {row_b}): {marginal:.1f} us/frame"]
+    a, b = best[row_a], best[row_b]
+    if b.update_flops > a.update_flops > 0 and matmul_gflops:
+        # the matmul FLOPs one primitive adds, timed at the machine's batched-matmul rate: what no overhead cut removes
+        flops = (b.rollout_flops + b.update_flops - a.rollout_flops - a.update_flops) / (k_b - k_a)
+        floor = flops / matmul_gflops / 1e3
+        lines.append(
+            f"matmul arithmetic of one primitive: {flops / 1e6:.2f} MFLOP/frame = {floor:.1f} us/frame at "
+            f"{matmul_gflops:.0f} GFLOP/s ({floor / marginal:.0%} of its marginal cost; the rest is elementwise work "
+            "and overhead)"
+        )
     for row, ref, least in case.targets:
         k = case.n_primitives.get(row)
         if k is None:
@@ -264,16 +321,21 @@ def run_case(case: Case, args: argparse.Namespace) -> dict[str, Measurement]:
     print(f"\n{case.title}, best of {args.repeats}, {timesteps} frames per measurement")
     print(
         f"{'policy':<{width}}{'fps':>8}{'vs ' + reference[:18]:>22}{'10M frames':>12}{'rollout us/f':>14}{'update us/f':>13}"
+        f"{'MFLOP/f':>9}{'update GFLOP/s':>16}"
     )
     for name, m in best.items():
         print(
             f"{name:<{width}}{m.fps:>8.0f}{m.fps / best[reference].fps:>22.2f}{PAPER_FRAMES / m.fps / 3600:>11.1f}h"
             f"{m.rollout_us:>14.1f}{m.update_us:>13.1f}"
+            f"{(m.rollout_flops + m.update_flops) / 1e6:>9.2f}{m.update_gflops:>16.1f}"
         )
     for row, ref, least in case.targets:
         ratio = best[row].fps / best[ref].fps
         print(f"target {row} >= {least}x {ref}: {'met' if ratio >= least else 'NOT met'} ({ratio:.2f})")
-    for line in marginal_bounds(case, best):
+    matmul_gflops = None
+    if len(case.n_primitives) > 1:  # the stacked trunks' layer of the largest K: 2K rows of (batch, 64) @ (64, 64)
+        matmul_gflops = matmul_rate(case.batch_size, 64, 2 * max(case.n_primitives.values()))
+    for line in marginal_bounds(case, best, matmul_gflops):
         print(line)
     return best
 

@@ -232,6 +232,13 @@ def test_throughput_marginal_bounds(throughput):
     lines = throughput.marginal_bounds(case, {n: throughput.Measurement(1e6 / t, 0.0, 0.0) for n, t in cheap.items()})
     assert all("(within)" in line for line in lines[1:]) and len(lines) == 3
     assert throughput.marginal_bounds(throughput.CASES["minigrid"](), best) == []  # no rows of several K
+    # the matmul FLOPs one primitive adds ((5.3M - 1.3M) / 12 per frame) at 50 GFLOP/s: 6.7 us of the 40 us marginal
+    flops = {"PrimitivesPPO K=4": 1.3e6, "PrimitivesPPO K=16": 5.3e6}
+    counted = {n: throughput.Measurement(1e6 / t, 1.0, 1000.0, 0.0, flops.get(n, 0.0)) for n, t in us.items()}
+    lines = throughput.marginal_bounds(case, counted, matmul_gflops=50.0)
+    assert len(lines) == 4 and lines[1].startswith("matmul arithmetic of one primitive: 0.33 MFLOP/frame = 6.7 us/frame")
+    assert "(17% of its marginal cost" in lines[1]
+    assert counted["PrimitivesPPO K=16"].update_gflops == pytest.approx(5.3)  # 5.3 MFLOP per 1 ms of update
 
 
 def test_state_fingerprint_preset():
