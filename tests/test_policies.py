@@ -457,6 +457,29 @@ def test_fused_trunks_shared_input_same_as_copied_input():
         th.testing.assert_close(grad, reference)
 
 
+def test_tanh_is_torch_tanh():
+    """The trunks' tanh (2 sigmoid(2x) - 1 on CPU float32) is torch.tanh to 2e-7, with tanh's gradient; the rollout's
+    path (no autograd) gives the update's bits; float64 and vmap are served; BatchedMLP builds it for nn.Tanh only."""
+    from sb3_primitives.common.torch_layers import BatchedMLP, Tanh, tanh
+
+    x = th.cat([th.linspace(-30.0, 30.0, 200_001), th.tensor([0.0, 1e-8, -1e-6, 88.0, -104.0])])
+    assert (tanh(x) - th.tanh(x)).abs().max() <= 2e-7 and th.isfinite(tanh(x)).all()
+    x64 = x.double()
+    assert th.equal(tanh(x64), th.tanh(x64))  # float64: torch's own
+    leaf = th.randn(4, 64, 16, requires_grad=True)
+    y = tanh(leaf)
+    (grad,) = th.autograd.grad(y, leaf, th.ones_like(y), create_graph=True)
+    th.testing.assert_close(grad, 1 - th.tanh(leaf) ** 2, atol=5e-7, rtol=0)
+    (second,) = th.autograd.grad(grad.sum(), leaf)  # double backward (tanh_backward's own)
+    th.testing.assert_close(second, -2 * th.tanh(leaf) * (1 - th.tanh(leaf) ** 2), atol=2e-6, rtol=0)
+    with th.inference_mode():
+        assert th.equal(tanh(leaf.detach()), y.detach())  # a rollout's activations are the update's
+    th.testing.assert_close(th.func.vmap(tanh)(leaf.detach()), th.tanh(leaf.detach()), atol=2e-7, rtol=0)
+    mlp = BatchedMLP(3, 5, [8, 8], th.nn.Tanh)
+    assert all(isinstance(m, Tanh) and isinstance(m, th.nn.Tanh) for m in mlp if not hasattr(m, "weight"))
+    assert not any(isinstance(m, Tanh) for m in BatchedMLP(3, 5, [8], th.nn.ReLU))
+
+
 def test_extractor_instances_are_independent():
     """Each primitive owns its extractor: different initial weights, different features."""
     env = FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=True)

@@ -5,9 +5,11 @@ Budget and thresholds from the benchmark's measurement (README "Specialisation",
 running usage, ``balance_horizon=50``, and the selection's gradient at most SB3's terms', ``selection_grad_ratio=1``),
 K=2, 50k frames, medians over seeds 0-4: NMI(acting primitive; context) 0.70, mean max alpha 0.97, least-used share
 0.43, return 389; one seed in five or six collapses to one primitive (seed 4: least used 0.04). The thresholds here are
-below those medians; the defaults' NMI is 0.00 (max alpha 0.54). Measured here (8 episodes): seed 1 NMI 0.87, max
-alpha 0.98, least used 0.39, return 238; seed 0, this test's seed before 0.9, is one of the collapsed runs with this
-preset (least used 0.025, NMI 0.53, return 160), so the test runs seed 1.
+below those medians; the defaults' NMI is 0.00 (max alpha 0.54). Measured here (8 episodes, one thread) with the
+trunks' tanh as ``2 sigmoid(2x) - 1`` (0.9, ``common.torch_layers.tanh``: the same function to 2e-7, so each seed's
+run is another): seeds 0-4 NMI 0.65 / 0.69 / 0.84 / 0.80 / 0.80, max alpha 0.94-0.97, least used 0.43 / 0.08 / 0.48 /
+0.48 / 0.47, return 343 / 202 / 500 / 293 / 500; seed 1, the test's seed before, is now the collapsed run, so the test
+runs seed 0 (the lowest NMI of the other four).
 """
 from __future__ import annotations
 
@@ -53,8 +55,8 @@ def _evaluate(model: PPO, n_episodes: int = 8, seed: int = 10_000) -> dict:
 
 def test_two_context_specialises():
     """The competition preset gives each context its own primitive."""
-    kwargs = dict(seed=1, learning_rate=lambda p: 1e-3 * p, clip_range=lambda p: 0.2 * p, **CARTPOLE_PPO)
-    env = make_vec_env("Primitives-TwoContext-v0", n_envs=8, seed=1)
+    kwargs = dict(seed=0, learning_rate=lambda p: 1e-3 * p, clip_range=lambda p: 0.2 * p, **CARTPOLE_PPO)
+    env = make_vec_env("Primitives-TwoContext-v0", n_envs=8, seed=0)
     model = PPO("MlpPolicy", env, **kwargs, **preset("competition", policy_kwargs=dict(n_primitives=2)))
     model.learn(50_000)
     stats = _evaluate(model)

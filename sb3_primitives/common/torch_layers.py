@@ -9,11 +9,55 @@ policies.
 import copy
 import warnings
 from collections.abc import Callable
-from typing import cast
+from typing import Any, cast
 
 import torch as th
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
+
+
+class _SigmoidTanh(th.autograd.Function):
+    """``tanh(x) = 2 sigmoid(2x) - 1``; the backward is tanh's, ``grad * (1 - y^2)``, from the output."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(x: th.Tensor) -> th.Tensor:
+        return th.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)
+
+    @staticmethod
+    def setup_context(ctx: Any, inputs: tuple[th.Tensor], output: th.Tensor) -> None:
+        ctx.save_for_backward(output)
+
+    @staticmethod
+    def backward(ctx: Any, grad: th.Tensor) -> th.Tensor:
+        (output,) = ctx.saved_tensors
+        return th.ops.aten.tanh_backward(grad, output)
+
+
+def tanh(x: th.Tensor) -> th.Tensor:
+    """
+    ``torch.tanh``; on CPU, for float32, computed as ``2 sigmoid(2x) - 1``: torch's CPU tanh kernel ran 3-10x slower
+    than its sigmoid on this project's machine (torch 2.13, AVX512; a (32, 256, 64) tensor: 1.1-2.4 ms against
+    0.2-0.6 ms) and was the second cost of a primitive's update after the matmuls
+    (``benchmarks/results/profile_update_k4_k16_v0_9.txt``). The two agree to 2e-7 (absolute); the gradient is
+    tanh's, from the output.
+
+    :param x: Any tensor
+    :return: ``tanh(x)``
+    """
+    if not x.is_cpu or x.dtype != th.float32:
+        return th.tanh(x)
+    if x.requires_grad and th.is_grad_enabled():
+        return _SigmoidTanh.apply(x)  # one backward node (tanh's), not the four of the formula's operators
+    return th.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)  # rollouts: the same arithmetic without autograd's overhead
+
+
+class Tanh(nn.Tanh):
+    """``nn.Tanh`` computed with :func:`tanh` (what :class:`BatchedMLP` builds for ``activation_fn=nn.Tanh``)."""
+
+    def forward(self, input: th.Tensor) -> th.Tensor:
+        return tanh(input)
 
 
 class BatchedLinear(nn.Module):
@@ -70,14 +114,14 @@ class BatchedMLP(nn.Sequential):
     :param n: Number of stacked networks
     :param in_features: Input size
     :param net_arch: Hidden layer sizes (may be empty: identity)
-    :param activation_fn: Activation class
+    :param activation_fn: Activation class (``nn.Tanh``: :class:`Tanh`, the same function computed faster on CPU)
     """
 
     def __init__(self, n: int, in_features: int, net_arch: list[int], activation_fn: type[nn.Module]) -> None:
         layers: list[nn.Module] = []
         last = in_features
         for size in net_arch:
-            layers += [BatchedLinear(n, last, size), activation_fn()]
+            layers += [BatchedLinear(n, last, size), Tanh() if activation_fn is nn.Tanh else activation_fn()]
             last = size
         super().__init__(*layers)
         self.out_features = last
@@ -197,4 +241,4 @@ class StackedExtractor(nn.Module):
         return f"n={self.n}, template={type(self.template).__name__}, stateless={self.stateless}"
 
 
-__all__ = ["BatchedLinear", "BatchedMLP", "StackedExtractor"]
+__all__ = ["BatchedLinear", "BatchedMLP", "StackedExtractor", "Tanh", "tanh"]
