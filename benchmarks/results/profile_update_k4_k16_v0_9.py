@@ -1,16 +1,22 @@
 """Where one primitive's marginal cost goes: torch.profiler over one PrimitivesPPO update on CartPole-v1 (8 envs x
 256 steps, batch 256, 4 epochs as benchmarks/throughput.py; one thread) at K=4 and K=16, the operators sorted by how
-much self time they add from K=4 to K=16 (issue 24; the table in profile_update_k4_k16_v0_9.txt).
+much self time they add from K=4 to K=16 (issue 24; the tables in profile_update_k4_k16_v0_9.txt). ``--torch-tanh``:
+the trunks' activation as torch.tanh (before 0.9's ``common.torch_layers.tanh``).
 
-    python benchmarks/results/profile_update_k4_k16_v0_9.py
+    python benchmarks/results/profile_update_k4_k16_v0_9.py [--torch-tanh]
 """
+
+import sys
 
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from torch.profiler import ProfilerActivity, profile
 
 from sb3_primitives import PPO
+from sb3_primitives.common import torch_layers
 
+if "--torch-tanh" in sys.argv:
+    torch_layers.Tanh.forward = lambda self, x: th.tanh(x)  # type: ignore[method-assign]
 th.set_num_threads(1)
 times: dict[int, dict[str, tuple[float, int]]] = {}
 for k in (4, 16):
