@@ -13,7 +13,7 @@ sb3-primitives reproduce fourrooms_continual --methods primitives flat_transfer 
 sb3-primitives reproduce bandits --methods flat_transfer primitives competition --seeds 0 1 2 3 4 \
     --budget 1000000 --out $OUT/1M --n-jobs 2
 # MiniGrid retrain at 1M frames on A (Pickup), B (Unlock) until 0.9 success (at most 1M): frames to B's threshold,
-# evaluated every 25k frames on 200 episodes (finer than the bandits' 200k: B is reached within 200k). Run at fa4abc8
+# evaluated every 25k frames on 200 episodes (finer than the bandits' 200k: B is reached within 200k). Run at 3907358
 # (the trunks' torch.tanh; 1b40712 computes it as 2 sigmoid(2x) - 1).
 sb3-primitives reproduce minigrid_retrain --methods flat_transfer primitives competition --seeds 0 1 2 3 4 \
     --budget 1000000 --eval-freq 25000 --eval-episodes 200 --out $OUT/1M --n-jobs 2
