@@ -50,7 +50,7 @@ def tanh(x: th.Tensor) -> th.Tensor:
         return th.tanh(x)
     if x.requires_grad and th.is_grad_enabled():
         return _SigmoidTanh.apply(x)  # one backward node (tanh's), not the four of the formula's operators
-    return th.sigmoid(x * 2.0).mul_(2.0).sub_(1.0)  # rollouts: the same arithmetic without autograd's overhead
+    return _SigmoidTanh.forward(x)  # rollouts: the same arithmetic without autograd's overhead
 
 
 class Tanh(nn.Tanh):
