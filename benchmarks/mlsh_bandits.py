@@ -93,6 +93,7 @@ def mlsh_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         macro_duration=10,
         master_random_prob=args.master_random_prob,
         ent_coef=args.ent_coef,
+        subpolicy_weighting=args.subpolicy_weighting,
         policy_kwargs=dict(n_subpolicies=2, net_arch=[64, 64], master_net_arch=[32, 32]),
     )
 
@@ -175,6 +176,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--flat-lr", type=float, default=1e-3)
     parser.add_argument("--ent-coef", type=float, default=0.0)
     parser.add_argument("--master-random-prob", type=float, default=0.1)
+    parser.add_argument(
+        "--subpolicy-weighting",
+        choices=("mean", "share"),
+        default="mean",
+        help="MLSHPPO subpolicy_weighting: mean (MLSH: each sub-policy's loss a mean over its own samples) or share",
+    )
     parser.add_argument("--task-groups", type=int, default=1, help="MLSH's concurrent task groups (n_task_groups)")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run in parallel processes")
     parser.add_argument("--threads", type=int, default=1)
@@ -212,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         f"({args.warmup} warm-up + {args.train} joint) rollouts x "
         f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget "
         f"{adaptation_rollouts(args) * 50 * args.n_envs} steps (whole rollouts within {args.adapt_budget}) per task; "
-        f"{args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI",
+        f"{args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI; "
+        f"subpolicy_weighting={args.subpolicy_weighting!r}",
         f"MLSH fresh master: {summary['mlsh_mean']:.2f} [{summary['mlsh_ci95'][0]:.2f}, {summary['mlsh_ci95'][1]:.2f}]",
         f"flat PPO (scratch): {summary['flat_mean']:.2f} [{summary['flat_ci95'][0]:.2f}, {summary['flat_ci95'][1]:.2f}]",
         f"difference: {summary['diff_mean']:.2f} [{summary['diff_ci95'][0]:.2f}, {summary['diff_ci95'][1]:.2f}]; "

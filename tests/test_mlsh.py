@@ -187,6 +187,7 @@ def test_save_load(tmp_path):
         (dict(warmup_time=-1), "warmup_time"),
         (dict(warmup_time=0, train_time=0), "warmup_time \\+ train_time"),
         (dict(master_random_prob=1.5), "master_random_prob"),
+        (dict(subpolicy_weighting="sum"), "subpolicy_weighting"),
         (dict(master_learning_rate=-1.0), "master_learning_rate"),
         (dict(batch_size=1), "batch_size"),
         (dict(task_distribution="uniform"), "task_distribution"),
@@ -358,6 +359,56 @@ class _CyclingTasks:
 
 def _group_model(n_envs: int = 4, **kwargs: Any) -> MLSHPPO:
     return _model(_bandits(n_envs=n_envs), n_task_groups=2, **kwargs)
+
+
+@pytest.mark.parametrize("n_task_groups", [1, 2])
+def test_subpolicy_weighting(monkeypatch, n_task_groups):
+    """``"share"`` scales each sub-policy's gradient by its share of the steps; ``"mean"`` (MLSH) does not."""
+    import sb3_primitives.mlsh.mlsh as mlsh_module
+
+    norms: dict[str, list[th.Tensor]] = {}
+    original = mlsh_module._clip_per_subpolicy
+    shares: dict[str, np.ndarray] = {}
+    for weighting in ("mean", "share"):
+        record = norms.setdefault(weighting, [])
+
+        def clip(params: Any, n: int, max_norm: float, record: list[th.Tensor] = record) -> th.Tensor:
+            out = original(params, n, max_norm)
+            record.append(out)
+            return out
+
+        monkeypatch.setattr(mlsh_module, "_clip_per_subpolicy", clip)
+        model = _model(
+            _bandits(n_envs=4),
+            warmup_time=0,
+            train_time=1,
+            batch_size=40,  # the whole rollout: one minibatch per epoch
+            n_epochs=1,
+            learning_rate=0.0,
+            max_grad_norm=1e6,
+            master_random_prob=0.0,
+            n_task_groups=n_task_groups,
+            subpolicy_weighting=weighting,
+        )
+        master_forward = model.policy.master_forward
+
+        def forced(obs: Any, *args: Any, master_forward: Any = master_forward, **kwargs: Any) -> Any:
+            logits, values = master_forward(obs, *args, **kwargs)
+            picks = th.ones(len(logits), dtype=th.long)  # sub-policy 0 for the first row (env 0), 1 for the others
+            picks[0] = 0
+            return th.nn.functional.one_hot(picks, logits.shape[-1]) * 200.0 - 100.0, values
+
+        model.policy.master_forward = forced  # type: ignore[method-assign]
+        model.learn(model.n_steps * model.n_envs)
+        chosen = model.rollout_buffer.chosen.reshape(-1).astype(np.int64)
+        shares[weighting] = np.bincount(chosen, minlength=3) / len(chosen)
+    np.testing.assert_array_equal(shares["mean"], shares["share"])  # the same rollout (lr 0, same seed)
+    used = np.flatnonzero(shares["share"] > 0)
+    assert len(used) > 1 and len(set(shares["share"][used].round(6))) > 1  # unequal usage, else this shows nothing
+    mean, share = norms["mean"][-1].numpy(), norms["share"][-1].numpy()
+    if n_task_groups == 1:  # share: the sub-policy's mean gradient times its share
+        np.testing.assert_allclose(share, mean * shares["share"], rtol=1e-4)
+    assert (share[used] < mean[used]).all() and (mean[used] > 0).all()
 
 
 def test_task_groups_get_their_own_tasks():

@@ -47,6 +47,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_primitives.common.checks import (
     OptionError,
     check_bool,
+    check_choice,
     check_finite_losses,
     check_float,
     check_int,
@@ -115,6 +116,11 @@ class MLSHPPO(TaskSchedule, HookedOnPolicyAlgorithm):
     :param warmup_time: Master-only updates per task (openai/mlsh main.py example for the bandits: 60, with 1000-step rollouts)
     :param train_time: Joint updates per task (that example: 1; its AntBandits README line: warm-up 20, train 30)
     :param master_random_prob: Probability of a uniformly random sub-policy at a training decision (MLSH: 0.1)
+    :param subpolicy_weighting: How the sub-policies' samples weigh in their loss: ``"mean"`` (MLSH's
+        ``split_segments``): each sub-policy's loss is the mean over its own samples (with task groups: per group,
+        averaged over the groups), so a sub-policy picked for a few steps (the random decisions) takes a full-size
+        step from them; ``"share"`` (not MLSH): every sample weighs the same, so a sub-policy's step scales with its
+        share of the steps (benchmarks/mlsh_bandits.py measures both)
     :param task_distribution: ``(env, rng) -> task`` called at each new task (:mod:`sb3_primitives.mlsh.tasks`);
         None: :class:`~sb3_primitives.mlsh.tasks.UniformTasks` when the env has a task interface, else the env keeps
         its own tasks (the master is still re-initialised every ``warmup_time + train_time`` rollouts)
@@ -160,6 +166,7 @@ class MLSHPPO(TaskSchedule, HookedOnPolicyAlgorithm):
         warmup_time: int = 9,
         train_time: int = 1,
         master_random_prob: float = 0.1,
+        subpolicy_weighting: str = "mean",
         task_distribution: TaskDistribution | None = None,
         n_task_groups: int = 1,
         target_kl: float | None = None,
@@ -222,6 +229,7 @@ class MLSHPPO(TaskSchedule, HookedOnPolicyAlgorithm):
         if self.warmup_time + self.train_time < 1:
             raise OptionError(f"warmup_time + train_time must be >= 1, got {warmup_time} + {train_time}")
         self.master_random_prob = check_float("master_random_prob", master_random_prob, 0.0, 1.0)
+        self.subpolicy_weighting = check_choice("subpolicy_weighting", subpolicy_weighting, ("mean", "share"))
         if task_distribution is not None and not callable(task_distribution):
             raise OptionError(f"task_distribution must be None or a callable (env, rng) -> task, got {task_distribution!r}")
         self.task_distribution = task_distribution
@@ -414,7 +422,9 @@ class MLSHPPO(TaskSchedule, HookedOnPolicyAlgorithm):
                     actions = actions.long().flatten()
                 values, log_prob, entropy = self.policy.evaluate_actions(data.observations, actions, data.chosen)
                 # each sub-policy's loss is a mean over its own samples (MLSH's split_segments)
-                if data.groups is None:
+                if self.subpolicy_weighting == "share":  # ... or every sample alike (a step by the share of steps)
+                    weights = th.full_like(log_prob, 1.0 / len(log_prob))
+                elif data.groups is None:
                     counts = th.bincount(data.chosen, minlength=k).to(log_prob.dtype)
                     weights = 1.0 / counts[data.chosen]
                 else:  # ... averaged over the joint-phase groups (MLSH averages the workers' gradients)
