@@ -36,10 +36,11 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_primitives.envs.bandits import MovingBanditsEnv
-from sb3_primitives.mlsh import MLSHPPO, FixedTask
+from sb3_primitives.mlsh import MLSHPPO, BalancedTasks, FixedTask
 
 TASKS = (0, 1)
 
@@ -52,10 +53,10 @@ def bootstrap_ci(values: np.ndarray, n_resamples: int = 10_000, seed: int = 0) -
     return float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))
 
 
-def evaluate(model: Any, task: int, episodes: int, seed: int, force: int | None = None) -> float:
+def evaluate(model: Any, task: int, episodes: int, seed: int, force: int | None = None, deterministic: bool = True) -> float:
     """
-    Mean return of deterministic episodes on ``task`` (MLSHPPO holds sub-policies through predict's state);
-    ``force=k``: sub-policy k acts throughout (the master never chooses).
+    Mean return of deterministic (or stochastic) episodes on ``task`` (MLSHPPO holds sub-policies through predict's
+    state); ``force=k``: sub-policy k acts throughout (the master never chooses).
     """
     env = make_vec_env(MovingBanditsEnv, n_envs=min(episodes, 10), seed=seed, env_kwargs=dict(task=task))
     obs: Any = env.reset()
@@ -66,11 +67,13 @@ def evaluate(model: Any, task: int, episodes: int, seed: int, force: int | None 
     while len(returns) < episodes:
         if isinstance(model, MLSHPPO) and force is not None:
             held = (np.full(env.num_envs, force), np.full(env.num_envs, 10**9))
-            actions, _ = model.predict(obs, state=held, episode_start=np.zeros(env.num_envs, dtype=bool), deterministic=True)
+            actions, _ = model.predict(
+                obs, state=held, episode_start=np.zeros(env.num_envs, dtype=bool), deterministic=deterministic
+            )
         elif isinstance(model, MLSHPPO):
-            actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=True)
+            actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
         else:
-            actions, _ = model.predict(obs, deterministic=True)
+            actions, _ = model.predict(obs, deterministic=deterministic)
         obs, rewards, dones, _ = env.step(actions)
         current += rewards
         for i in np.flatnonzero(dones):
@@ -78,6 +81,26 @@ def evaluate(model: Any, task: int, episodes: int, seed: int, force: int | None 
             current[i] = 0.0
         starts = dones
     return float(np.mean(returns[:episodes]))
+
+
+class Routing(BaseCallback):
+    """The masters' choices per task: decisions of sub-policy k in the rollouts of groups on task j (``counts[j][k]``)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.counts = np.zeros((len(TASKS), 2))
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_end(self) -> None:
+        model, buffer = self.model, self.model.rollout_buffer
+        groups = model.n_task_groups
+        tasks = model.group_tasks if groups > 1 else [model.current_task]
+        for g, task in enumerate(tasks):
+            cols = buffer.env_groups == g if groups > 1 else slice(None)
+            chosen = buffer.chosen[:, cols][buffer.decisions[:, cols]]
+            self.counts[int(task)] += np.bincount(chosen.astype(np.int64), minlength=2)
 
 
 def mlsh_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -113,19 +136,38 @@ def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
     start = time.time()
     env = make_vec_env(MovingBanditsEnv, n_envs=args.n_envs, seed=seed)
     groups = args.task_groups
+    tasks = BalancedTasks() if args.tasks == "balanced" else None
     mlsh = MLSHPPO(
-        "MlpPolicy", env, warmup_time=args.warmup, train_time=args.train, seed=seed, n_task_groups=groups, **mlsh_kwargs(args)
+        "MlpPolicy",
+        env,
+        warmup_time=args.warmup,
+        train_time=args.train,
+        seed=seed,
+        n_task_groups=groups,
+        task_distribution=tasks,
+        **mlsh_kwargs(args),
     )
     curve = []  # mean training episode return at the end of each meta-training task (last 100 episodes)
+    routing = Routing()  # over the second half of meta-training
     for i in range(args.meta_tasks):
-        mlsh.learn(mlsh.timesteps_per_task, reset_num_timesteps=i == 0)
+        late = i >= args.meta_tasks // 2
+        mlsh.learn(mlsh.timesteps_per_task, reset_num_timesteps=i == 0, callback=routing if late else None)
         curve.append(float(np.mean([info["r"] for info in mlsh.ep_info_buffer or []])))
     out["meta_curve"] = curve
+    # share of the masters' decisions (warm-up and joint, random picks included) per task and sub-policy
+    out["routing"] = (routing.counts / routing.counts.sum(1, keepdims=True).clip(min=1)).round(3).tolist()
     # what each sub-policy does alone: return of sub-policy k on task j
     out["subpolicy_returns"] = [[evaluate(mlsh, task, 20, seed + 2000, force=k) for task in TASKS] for k in range(2)]
     best = np.max(out["subpolicy_returns"], axis=0)
     out["best_subpolicy_per_task"] = np.argmax(out["subpolicy_returns"], axis=0).tolist()
     out["split"] = bool((best >= 25).all() and len(set(out["best_subpolicy_per_task"])) == len(TASKS))
+    # the same, acting stochastically (as in training)
+    stochastic = [[evaluate(mlsh, task, 20, seed + 2000, force=k, deterministic=False) for task in TASKS] for k in range(2)]
+    out["subpolicy_returns_stochastic"] = stochastic
+    out["best_subpolicy_per_task_stochastic"] = np.argmax(stochastic, axis=0).tolist()
+    out["split_stochastic"] = bool(
+        (np.max(stochastic, axis=0) >= 25).all() and len(set(out["best_subpolicy_per_task_stochastic"])) == len(TASKS)
+    )
     out["meta_train_s"] = time.time() - start
     out["meta_timesteps"] = mlsh.num_timesteps
     # adaptation: a fresh master per task, master-only updates (warm-up) for the budget
@@ -182,6 +224,12 @@ def main(argv: list[str] | None = None) -> int:
         default="mean",
         help="MLSHPPO subpolicy_weighting: mean (MLSH: each sub-policy's loss a mean over its own samples) or share",
     )
+    parser.add_argument(
+        "--tasks",
+        choices=("uniform", "balanced"),
+        default="uniform",
+        help="meta-training task draws: uniform (UniformTasks, MLSH's) or balanced across the groups (BalancedTasks)",
+    )
     parser.add_argument("--task-groups", type=int, default=1, help="MLSH's concurrent task groups (n_task_groups)")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run in parallel processes")
     parser.add_argument("--threads", type=int, default=1)
@@ -210,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         mlsh_higher_in_seeds=int((mlsh > flat).sum()),
         seeds_both_tasks_covered=int(sum((np.max(r["subpolicy_returns"], axis=0) >= 25).all() for r in results)),
         seeds_split=int(sum(r["split"] for r in results)),
+        seeds_split_stochastic=int(sum(r.get("split_stochastic", False) for r in results)),
         n_seeds=len(results),
     )
     lines = [
@@ -220,7 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{50 * args.n_envs} steps = {results[0]['meta_timesteps']} steps; adaptation budget "
         f"{adaptation_rollouts(args) * 50 * args.n_envs} steps (whole rollouts within {args.adapt_budget}) per task; "
         f"{args.eval_episodes} eval episodes per task; {len(results)} seeds; bootstrap 95% CI; "
-        f"subpolicy_weighting={args.subpolicy_weighting!r}",
+        f"subpolicy_weighting={args.subpolicy_weighting!r}, tasks={args.tasks!r}",
         f"MLSH fresh master: {summary['mlsh_mean']:.2f} [{summary['mlsh_ci95'][0]:.2f}, {summary['mlsh_ci95'][1]:.2f}]",
         f"flat PPO (scratch): {summary['flat_mean']:.2f} [{summary['flat_ci95'][0]:.2f}, {summary['flat_ci95'][1]:.2f}]",
         f"difference: {summary['diff_mean']:.2f} [{summary['diff_ci95'][0]:.2f}, {summary['diff_ci95'][1]:.2f}]; "
@@ -231,6 +280,13 @@ def main(argv: list[str] | None = None) -> int:
         "best sub-policy (task 0, task 1) per seed: "
         + "; ".join(str(r["best_subpolicy_per_task"]) for r in results)
         + f" (split between the tasks, both >= 25: {summary['seeds_split']}/{len(results)} seeds)",
+        "acting stochastically, best sub-policy alone per task (task 0, task 1) per seed: "
+        + "; ".join(str(np.max(r["subpolicy_returns_stochastic"], axis=0).round(1).tolist()) for r in results)
+        + "; which: "
+        + "; ".join(str(r["best_subpolicy_per_task_stochastic"]) for r in results)
+        + f" (split, both >= 25: {summary['seeds_split_stochastic']}/{len(results)} seeds)",
+        "masters' decisions per task, share of sub-policy 0 (task 0, task 1), second half of meta-training: "
+        + "; ".join(str([round(row[0], 2) for row in r["routing"]]) for r in results),
         "fresh master per seed (MLSH, flat): "
         + "; ".join(f"({r['mlsh']:.1f}, {r['flat']:.1f})" for r in results),
     ]

@@ -15,6 +15,7 @@ from sb3_primitives.common.checks import OptionError
 from sb3_primitives.envs.bandits import MovingBanditsEnv
 from sb3_primitives.mlsh import (
     MLSHPPO,
+    BalancedTasks,
     FixedTask,
     MLSHPolicy,
     MLSHRolloutBuffer,
@@ -422,6 +423,39 @@ def test_task_groups_get_their_own_tasks():
         _model(_bandits(n_envs=3), n_task_groups=2)
     with pytest.raises(OptionError, match="n_masters"):
         _model(policy_kwargs=dict(n_masters=2))
+
+
+@pytest.mark.parametrize("n_task_groups, num_points", [(4, 2), (3, 2), (6, 3)])
+def test_balanced_tasks(n_task_groups, num_points):
+    """Every task is held by floor(G / n) or ceil(G / n) groups at every rollout (UniformTasks: not always)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    def held_counts(distribution: Any) -> list[np.ndarray]:
+        counts: list[np.ndarray] = []
+
+        class Record(BaseCallback):
+            def _on_step(self) -> bool:
+                return True
+
+            def _on_rollout_start(self) -> None:
+                counts.append(np.bincount(np.asarray(self.model.group_tasks), minlength=num_points))
+
+        env = _bandits(n_envs=2 * n_task_groups, num_points=num_points)
+        model = _model(env, n_task_groups=n_task_groups, task_distribution=distribution, warmup_time=1, train_time=1)
+        model.learn(8 * model.timesteps_per_task, callback=Record())
+        assert model.env.get_attr("task") == np.repeat(model.group_tasks, 2).tolist()
+        return counts
+
+    low, high = n_task_groups // num_points, -(-n_task_groups // num_points)
+    balanced = held_counts(BalancedTasks())
+    assert len(balanced) == 16 * 1 and all(((c >= low) & (c <= high)).all() for c in balanced)
+    uniform = held_counts(UniformTasks())
+    assert not all(((c >= low) & (c <= high)).all() for c in uniform)  # what BalancedTasks is for
+    # one group: the same draws as UniformTasks
+    one = [_model(_bandits(), task_distribution=d) for d in (BalancedTasks(), UniformTasks())]
+    for model in one:
+        model.learn(4 * model.timesteps_per_task)
+    assert one[0].current_task == one[1].current_task and one[0].task_index == one[1].task_index == 3
 
 
 def test_task_groups_staggered_master_resets():

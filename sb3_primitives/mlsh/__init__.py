@@ -13,12 +13,21 @@ from sb3_primitives.mlsh.buffers import (
 )
 from sb3_primitives.mlsh.mlsh import MLSHPPO, SelfMLSHPPO, is_mlsh_model
 from sb3_primitives.mlsh.policies import MLSHPolicy, MLSHState, MLSHStep
-from sb3_primitives.mlsh.tasks import FixedTask, TaskDistribution, TaskEnv, UniformTasks, env_num_tasks, keep_env_tasks
+from sb3_primitives.mlsh.tasks import (
+    BalancedTasks,
+    FixedTask,
+    TaskDistribution,
+    TaskEnv,
+    UniformTasks,
+    env_num_tasks,
+    keep_env_tasks,
+)
 
 MlpPolicy = MLSHPolicy
 
 __all__ = [
     "MLSHPPO",
+    "BalancedTasks",
     "FixedTask",
     "MLSHPolicy",
     "MLSHRolloutBuffer",

@@ -10,7 +10,7 @@ An environment takes part through two members (the protocol :class:`TaskEnv`): `
 ``set_task(task)`` (an int in ``[0, num_tasks)`` fixes the task for the coming episodes, ``None`` returns to the
 env's own per-episode draw). ``MovingBanditsEnv`` (task = which point is correct; positions are still drawn per
 episode, as in MLSH's ``movement_bandits``) and ``AntCrossMazeEnv`` (task = which goal) implement it;
-:class:`UniformTasks` draws uniformly among them.
+:class:`UniformTasks` draws uniformly among them; :class:`BalancedTasks` keeps the task groups' mixture balanced.
 """
 
 from __future__ import annotations
@@ -86,6 +86,45 @@ class UniformTasks:
         return f"UniformTasks(tasks={self.tasks!r})"
 
 
+class BalancedTasks(UniformTasks):
+    """
+    With task groups: each group draws uniformly among the tasks the *other* groups hold least, so at every moment each
+    task is held by ``floor(G / n)`` or ``ceil(G / n)`` of the G groups (n tasks). One group (no ``indices``): the same
+    draw as :class:`UniformTasks`.
+
+    Why (not in openai/mlsh): MLSH's ~120 workers draw their tasks independently, so the mixture of tasks the shared
+    sub-policies learn from stays within a few percent of uniform. With a few groups an independent draw does not
+    (G = 4, two tasks: all groups on one task an eighth of the time), and the swings push every sub-policy towards the
+    task in the majority at once (benchmarks/mlsh_bandits.py ``--tasks``). With G a multiple of n a group's redraw is
+    its own task again: the groups keep their tasks while their masters restart every cycle.
+
+    :param tasks: The tasks to draw from; None: ``range(env.num_tasks)``
+    """
+
+    def __init__(self, tasks: list[int] | None = None) -> None:
+        super().__init__(tasks)
+        self.held: dict[tuple[int, ...], int] = {}  # the task of each group (its env indices), as last drawn
+
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
+        n = env_num_tasks(env)
+        if n is None or indices is None:
+            return super().__call__(env, rng, indices)
+        choices = self.tasks if self.tasks is not None else list(range(n))
+        if max(choices) >= n:
+            raise OptionError(f"tasks must be in [0, {n}) for this env, got {choices}")
+        key = tuple(int(i) for i in indices)
+        others = [task for group, task in self.held.items() if group != key]
+        counts = [others.count(c) for c in choices]
+        least = [c for c, count in zip(choices, counts) if count == min(counts)]  # all tied: UniformTasks' draw
+        task = int(least[int(rng.integers(len(least)))])
+        env.env_method("set_task", task, indices=indices)
+        self.held[key] = task
+        return task
+
+    def __repr__(self) -> str:
+        return f"BalancedTasks(tasks={self.tasks!r})"
+
+
 class FixedTask:
     """
     Always the same task (the adaptation phase of a benchmark: a fresh master on one held-out task).
@@ -111,4 +150,4 @@ def keep_env_tasks(env: VecEnv, rng: np.random.Generator, indices: list[int] | N
     return None
 
 
-__all__ = ["FixedTask", "TaskDistribution", "TaskEnv", "UniformTasks", "env_num_tasks", "keep_env_tasks"]
+__all__ = ["BalancedTasks", "FixedTask", "TaskDistribution", "TaskEnv", "UniformTasks", "env_num_tasks", "keep_env_tasks"]
