@@ -184,8 +184,13 @@ def test_aggregation_on_a_fixture(tmp_path):
     assert frames_claim(flat_runs, ["2goals"]).ravel().tolist() == [-800, -1000, -11000]
     assert verdict(summary, "primitives", "flat_transfer") == (
         "primitives better",
-        "not yet run at the paper's budget (primitives better at 1000)",
+        "not yet run at the paper's budget (primitives better at 1000 per phase)",
     )
+    scaled = dict(summary, experiment=dict(summary["experiment"]))  # a phase with budget_scale: its own frames
+    scaled["experiment"]["phases"] = [
+        dict(phase, budget_scale=2.0 if i == 0 else 1.0) for i, phase in enumerate(scaled["experiment"]["phases"])
+    ]
+    assert verdict(scaled, "primitives", "flat_transfer")[1].endswith("at 2goals 2000, 4goals 1000, 8goals 1000)")
     summary["budget"] = summary["experiment"]["paper_budget"]
     assert verdict(summary, "primitives", "flat_transfer")[1] == "reproduced"
     written = write_report(tmp_path, reps=200)

@@ -91,6 +91,15 @@ def _frames_text(value: float) -> str:
     return f"{value / 1e3:.0f}k" if value >= 1e4 else f"{value:.0f}"
 
 
+def _budget_text(summary: dict[str, Any]) -> str:
+    """:return: ``"1.00M per phase"``, or each phase's frames where a phase scales the budget (``budget_scale``)"""
+    budget, phases = summary["budget"], summary["experiment"].get("phases", [])
+    scales = [phase.get("budget_scale", 1.0) for phase in phases]
+    if all(scale == 1.0 for scale in scales):
+        return f"{_frames_text(budget)} per phase"
+    return ", ".join(f"{phase['name']} {_frames_text(max(1, round(budget * scale)))}" for phase, scale in zip(phases, scales))
+
+
 def _matrix(runs: list[dict[str, Any]], keys: list[str], what: str) -> np.ndarray | None:
     rows = [[run[what].get(key) for key in keys] for run in runs]
     if any(v is None for row in rows for v in row):
@@ -275,7 +284,7 @@ def experiment_markdown(summary: dict[str, Any]) -> str:
         "",
         f"Paper: {experiment['paper']}.",
         "",
-        f"Budget {summary['budget']} frames per phase (paper: {experiment['paper_budget']}); success over the "
+        f"Budget {_budget_text(summary)} (paper: {experiment['paper_budget']} frames per phase); success over the "
         "protocol's episodes (config.json of each run), IQM / median over seeds (and score keys) with "
         f"stratified-bootstrap 95% CIs ({REPS} resamples).",
         "",
@@ -363,7 +372,7 @@ def verdict(summary: dict[str, Any], ours: str, baseline: str) -> tuple[str, str
     _, (lo, hi) = summary["improvement"][(ours, baseline)]
     outcome = f"{ours} better" if lo > 0.5 else f"{baseline} better" if hi < 0.5 else "no difference detected"
     if summary["budget"] < summary["experiment"]["paper_budget"]:
-        return outcome, f"not yet run at the paper's budget ({outcome} at {_frames_text(summary['budget'])})"
+        return outcome, f"not yet run at the paper's budget ({outcome} at {_budget_text(summary)})"
     return outcome, "reproduced" if lo > 0.5 else "not reproduced"
 
 
@@ -411,7 +420,7 @@ def readme_table(summaries: list[dict[str, Any]]) -> str:
                 _, text = verdict(summary, ours, baseline)
                 n = min(seeds, summary["methods"][baseline]["n_seeds"])
                 lines.append(
-                    f"| {experiment['name']} | {experiment['paper']} | {_frames_text(summary['budget'])} per phase / "
+                    f"| {experiment['name']} | {experiment['paper']} | {_budget_text(summary)} / "
                     f"{seeds} seed{'s' if seeds != 1 else ''} | {label}{_ours_text(summary, ours)} | {baseline}: "
                     f"{_ours_text(summary, baseline)} | {_with_ci(p, ci, n)} | {text} |"
                 )
