@@ -68,16 +68,21 @@ class UniformTasks:
             tasks = [check_int("tasks entry", t, minimum=0) for t in tasks]
         self.tasks = tasks
 
-    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
+    def _choices(self, env: VecEnv) -> list[int]:
+        """:return: The tasks to draw from, checked against the env's ``num_tasks``"""
         n = env_num_tasks(env)
         if n is None:
             raise OptionError(
-                "UniformTasks needs an env with a task interface (num_tasks and set_task(task), "
+                f"{type(self).__name__} needs an env with a task interface (num_tasks and set_task(task), "
                 "see sb3_primitives.mlsh.tasks); pass task_distribution=None to keep the env's own tasks"
             )
         choices = self.tasks if self.tasks is not None else list(range(n))
         if max(choices) >= n:
             raise OptionError(f"tasks must be in [0, {n}) for this env, got {choices}")
+        return choices
+
+    def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
+        choices = self._choices(env)
         task = int(choices[int(rng.integers(len(choices)))])
         env.env_method("set_task", task, indices=indices)
         return task
@@ -106,12 +111,9 @@ class BalancedTasks(UniformTasks):
         self.held: dict[tuple[int, ...], int] = {}  # the task of each group (its env indices), as last drawn
 
     def __call__(self, env: VecEnv, rng: np.random.Generator, indices: list[int] | None = None) -> int:
-        n = env_num_tasks(env)
-        if n is None or indices is None:
+        if indices is None:
             return super().__call__(env, rng, indices)
-        choices = self.tasks if self.tasks is not None else list(range(n))
-        if max(choices) >= n:
-            raise OptionError(f"tasks must be in [0, {n}) for this env, got {choices}")
+        choices = self._choices(env)
         key = tuple(int(i) for i in indices)
         others = [task for group, task in self.held.items() if group != key]
         counts = [others.count(c) for c in choices]
