@@ -205,7 +205,8 @@ def run_seed(args: argparse.Namespace, seed: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=5, help="number of seeds")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. first-seed + seeds - 1")
     parser.add_argument("--n-envs", type=int, default=16)
     parser.add_argument("--meta-tasks", type=int, default=80)
     parser.add_argument("--warmup", type=int, default=3, help="master-only updates per meta-training task")
@@ -237,13 +238,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     th.set_num_threads(args.threads)
     adaptation_rollouts(args)  # refuse a budget below one rollout before any training
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(
             args.jobs, initializer=th.set_num_threads, initargs=(args.threads,)
         ) as pool:
-            results = pool.map(partial(run_seed, args), range(args.seeds))
+            results = pool.map(partial(run_seed, args), seeds)
     else:
-        results = [run_seed(args, seed) for seed in range(args.seeds)]
+        results = [run_seed(args, seed) for seed in seeds]
     for result in results:
         print(json.dumps(result), flush=True)
     mlsh = np.array([r["mlsh"] for r in results])
