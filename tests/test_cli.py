@@ -138,6 +138,7 @@ def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
     # The child's output goes to files: a full pipe cannot block it while this test waits. Its SIGINT disposition is
     # reset: an ignored SIGINT is inherited through exec (seen under pytest-xdist in CI: the child trained on for
     # 120 s after the signal), and a user's Ctrl-C reaches a CLI started from a terminal with the default one.
+    # Unbuffered, with faulthandler: if it does not exit, SIGABRT makes it print every thread's stack (in the message).
     out_path, err_path = tmp_path / "stdout.txt", tmp_path / "stderr.txt"
     with open(out_path, "w") as out, open(err_path, "w") as err:
         process = subprocess.Popen(
@@ -145,20 +146,33 @@ def test_sigint_during_training_leaves_a_loadable_model(tmp_path):
             stdout=out,
             stderr=err,
             text=True,
-            env=ENV,
+            env={**ENV, "PYTHONUNBUFFERED": "1", "PYTHONFAULTHANDLER": "1"},
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         progress = run_folder(tmp_path, "primitives_ppo", FR) / "progress.csv"
+
+        def rows() -> int:
+            return len(progress.read_text().splitlines()) if progress.is_file() else 0
+
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (progress.is_file() and len(progress.read_text().splitlines()) > 2):
+        while time.monotonic() < deadline and rows() <= 2:
             time.sleep(0.2)
+        rows_at_signal = rows()
         process.send_signal(signal.SIGINT)
         try:
             process.wait(timeout=120)
         except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-            raise AssertionError(f"no exit 120 s after SIGINT; stderr: {err_path.read_text()[-3000:]}") from None
+            rows_after = rows()
+            process.send_signal(signal.SIGABRT)
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+            raise AssertionError(
+                f"no exit 120 s after SIGINT (progress.csv rows: {rows_at_signal} at the signal, {rows_after} 120 s "
+                f"later); stdout: {out_path.read_text()[-1500:]}; stderr: {err_path.read_text()[-6000:]}"
+            ) from None
     stderr = err_path.read_text()
     assert process.returncode == 0, stderr[-3000:]
     model = PPO.load(run_folder(tmp_path, "primitives_ppo", FR) / f"{FR}.zip", device="cpu")
