@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
@@ -14,6 +15,7 @@ from stable_baselines3.common.envs import IdentityEnvBox, IdentityEnvMultiBinary
 
 from sb3_primitives import A2C, PPO, InfoBottleneckEnsemblePolicy, PrimitivesRolloutBuffer
 from sb3_primitives.common.distributions import SELECTION_MODES
+from sb3_primitives.common.losses import primitive_losses, selection_trust_loss
 
 ALGOS = {"ppo": (PPO, dict(n_steps=32, batch_size=32, n_epochs=2)), "a2c": (A2C, dict(n_steps=8))}
 
@@ -205,6 +207,40 @@ def test_information_terms_lower_costs():
     model.learn(256)
     after = model.policy.primitive_weights(obs)[0].sum(-1).mean().item()
     assert after < 0.5 * before
+
+
+def test_selection_trust(tmp_path):
+    """
+    selection_trust_coef: the samples carry the rollout's alpha (the term is 0 before the first step), the term is
+    logged, saved with the model, and it keeps the selection nearer the rollout's through PPO's epochs.
+    """
+
+    def drift(coef: float) -> tuple[float, PPO]:
+        model = PPO("MlpPolicy", make_vec_env("CartPole-v1", n_envs=2, seed=0), n_steps=64, batch_size=32, n_epochs=10,
+                    learning_rate=3e-3, seed=0, selection_trust_coef=coef, reward_share_coef=1.0, reward_share_baseline="none",
+                    reward_share_scale="none", policy_kwargs=dict(n_primitives=2, temperature=0.05))  # fmt: skip
+        model.learn(128)
+        batch = next(model.rollout_buffer.get(None))  # the last rollout's alpha, before its update
+        with th.no_grad():
+            log_alpha = model.policy.evaluate_primitives(batch.observations, batch.actions.long().flatten(), batch.noise,
+                                                         batch.chosen)[0].log_alpha  # fmt: skip
+        return selection_trust_loss(log_alpha, batch.old_alphas).item(), model
+
+    free, _ = drift(0.0)
+    held, model = drift(10.0)
+    assert 0 <= held < 0.5 * free
+    assert model.logger.name_to_value["train/selection_trust_loss"] >= 0
+    fresh = PPO("MlpPolicy", "CartPole-v1", n_steps=32, batch_size=32, learning_rate=0.0, seed=0,
+                policy_kwargs=dict(n_primitives=2, temperature=0.05))  # fmt: skip
+    fresh.learn(32)
+    batch = next(fresh.rollout_buffer.get(None))
+    surrogate = partial(fresh._policy_loss, clip_range=0.2)
+    coefs = fresh._loss_coefficients()._replace(selection_trust_coef=1.0)
+    assert primitive_losses(fresh.policy, batch, surrogate, coefs)["selection_trust_loss"].item() == pytest.approx(0, abs=1e-6)
+    model.save(tmp_path / "trust")
+    assert PPO.load(tmp_path / "trust").selection_trust_coef == 10.0
+    with pytest.raises(ValueError, match="selection_trust_coef"):
+        PPO("MlpPolicy", "CartPole-v1", selection_trust_coef=-0.1)
 
 
 def test_previous_alphas():

@@ -780,6 +780,21 @@ def test_coherence_loss():
     assert logits.grad[0, 0] < 0 < logits.grad[0, 1]  # toward the previous step's primitive
 
 
+def test_selection_trust_loss():
+    from sb3_primitives.common.losses import selection_trust_loss
+
+    old = th.tensor([[0.9, 0.1], [0.5, 0.5]])
+    assert selection_trust_loss(old.log(), old).item() == pytest.approx(0.0, abs=1e-6)
+    new = th.tensor([[0.5, 0.5], [0.5, 0.5]])
+    expected = (0.9 * np.log(0.9 / 0.5) + 0.1 * np.log(0.1 / 0.5)) / 2  # KL(old || new), mean over the batch
+    assert selection_trust_loss(new.log(), old).item() == pytest.approx(expected, rel=1e-5)
+    one_hot = th.tensor([[1.0, 0.0]])  # a zero in alpha_old: finite
+    assert selection_trust_loss(th.log_softmax(th.zeros(1, 2), -1), one_hot).item() == pytest.approx(np.log(2), rel=1e-5)
+    logits = th.zeros(1, 2, requires_grad=True)
+    selection_trust_loss(th.log_softmax(logits, -1), th.tensor([[0.8, 0.2]])).backward()
+    assert logits.grad[0, 0] < 0 < logits.grad[0, 1]  # back toward the rollout's selection
+
+
 def test_selection_gradient_encoder():
     """selection_gradient="encoder": the same alpha, but the selection's gradient reaches only the log-std layer."""
     env = gym.make("CartPole-v1")

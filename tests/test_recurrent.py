@@ -124,6 +124,7 @@ def test_ratio_is_one_at_zero_lr(selection: str, env_kind: str):
             )
         th.testing.assert_close(log_prob, batch.old_log_prob, rtol=0, atol=1e-5)
         th.testing.assert_close(outputs.values, batch.old_values_k, rtol=0, atol=1e-5)
+        th.testing.assert_close(outputs.log_alpha.exp(), batch.old_alphas, rtol=0, atol=1e-5)
         effect = max(effect, (outputs0.values - outputs.values).abs().max().item())
     assert effect > 1e-4
 

@@ -32,11 +32,11 @@ class PrimitivesRolloutBufferSamples(NamedTuple):
     returns_k: th.Tensor  # (B, K)
     env_rewards: th.Tensor  # (B,)
     previous_alphas: th.Tensor  # (B, K): alpha of the episode's previous step in the rollout, zeros where none
+    old_alphas: th.Tensor  # (B, K): alpha of the step when it was collected
 
 
-# what the update reads
-_SAMPLE_FIELDS = ("noise", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards", "previous_alphas")
-_PRIMITIVE_FIELDS = (*_SAMPLE_FIELDS, "alphas")
+# what the update reads (in the samples' order; the buffer's values_k / alphas are the samples' old_values_k / old_alphas)
+_SAMPLE_FIELDS = ("noise", "chosen", "values_k", "advantages_k", "returns_k", "env_rewards", "previous_alphas", "alphas")
 _PER_STEP_FIELDS = ("chosen", "env_rewards")
 
 
@@ -150,7 +150,7 @@ class _PrimitiveFieldsMixin(RolloutBuffer):
     # Like SB3's DictRolloutBuffer, these return other samples than RolloutBuffer's (hence its ignore[override]).
     def get(self, batch_size: int | None = None) -> Generator[PrimitivesRolloutBufferSamples, None, None]:  # type: ignore[override]
         if not self.generator_ready:
-            for name in (*_PRIMITIVE_FIELDS, "info_costs", "rewards_k"):
+            for name in (*_SAMPLE_FIELDS, "info_costs", "rewards_k"):
                 self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
         # SB3's get yields self._get_samples(...), i.e. ours below
         yield from cast(Generator[PrimitivesRolloutBufferSamples, None, None], super().get(batch_size))

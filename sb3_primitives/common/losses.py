@@ -18,6 +18,8 @@ and the minimised loss is::
          + balance_coef * (ln K - H(mean_B alpha))   the selection's balance over the batch (not in the paper);
                                                    with balance_horizon > 1, over the running usage of the past rollouts
          + coherence_coef * KL(alpha(s_{t-1}) || alpha(s_t))   the selection's persistence (not in the paper)
+         + selection_trust_coef * KL(alpha_old(s) || alpha(s))   a trust region on the selection between
+                                                   rollouts (PPO; not in the paper)
 """
 
 from collections.abc import Callable
@@ -179,6 +181,21 @@ def coherence_loss(log_alpha: th.Tensor, previous_alpha: th.Tensor) -> th.Tensor
     return kl.mean()
 
 
+def selection_trust_loss(log_alpha: th.Tensor, old_alpha: th.Tensor) -> th.Tensor:
+    """
+    ``mean_B KL(alpha_old(s) || alpha(s))``, ``alpha_old`` the selection stored when the step was collected (a fixed
+    target): a trust region on the selection, so that which primitive owns a state moves little within one update
+    (docs/DESIGN.md §1, "A trust region on the selection"; not in the paper). PPO's clip bounds the joint policy's
+    ratio, not how the selection is shared out between the primitives. 0, with a 0 gradient, at the rollout's
+    parameters: with A2C's single step it does nothing.
+
+    :param log_alpha: ``log alpha(s)`` ``(B, K)``
+    :param old_alpha: ``alpha_old(s)`` ``(B, K)``
+    :return: scalar loss
+    """
+    return (old_alpha * (th.log(old_alpha.clamp_min(1e-12)) - log_alpha)).sum(-1).mean()
+
+
 REWARD_SHARE_BASELINES = ("mean", "none")
 REWARD_SHARE_SCALES = ("advantage", "none")
 
@@ -307,6 +324,7 @@ class LossCoefficients(NamedTuple):
     advantage_normalization: str = "shared"
     balance_coef: float = 0.0
     coherence_coef: float = 0.0
+    selection_trust_coef: float = 0.0
     balance_usage: th.Tensor | None = None  # the running usage (balance_horizon > 1)
     balance_rate: float = 1.0
 
@@ -318,7 +336,7 @@ def loss_parts(losses: dict[str, th.Tensor], coefs: LossCoefficients) -> tuple[t
     :param losses: :func:`primitive_losses`' terms
     :param coefs: The weights they were computed with
     :return: SB3's terms (surrogate, entropy, value) and what the selection adds to them (the information,
-        reward-share, balance and coherence terms)
+        reward-share, balance, coherence and trust-region terms)
     """
     sb3 = losses["policy_loss"] + coefs.ent_coef * losses["entropy_loss"] + coefs.vf_coef * losses["value_loss"]
     selection = (
@@ -327,6 +345,7 @@ def loss_parts(losses: dict[str, th.Tensor], coefs: LossCoefficients) -> tuple[t
         + coefs.reward_share_coef * losses["reward_share_loss"]
         + coefs.balance_coef * losses["balance_loss"]
         + coefs.coherence_coef * losses["coherence_loss"]
+        + coefs.selection_trust_coef * losses["selection_trust_loss"]
     )
     return sb3, selection
 
@@ -422,6 +441,11 @@ def primitive_losses(
         loss = loss + coefs.coherence_coef * coherence
     else:
         coherence = th.zeros((), device=log_prob.device)
+    if coefs.selection_trust_coef > 0:
+        trust = selection_trust_loss(outputs.log_alpha, rollout_data.old_alphas)
+        loss = loss + coefs.selection_trust_coef * trust
+    else:
+        trust = th.zeros((), device=log_prob.device)
     return dict(
         loss=loss,
         policy_loss=policy_loss,
@@ -433,6 +457,7 @@ def primitive_losses(
         reward_share_cov=share_cov,
         balance_loss=balance,
         coherence_loss=coherence,
+        selection_trust_loss=trust,
         log_prob=log_prob,
         ratio=ratio if ratio is not None else th.ones_like(log_prob),
     )

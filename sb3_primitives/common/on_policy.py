@@ -132,6 +132,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
         selection_grad_ratio: float | None = None,
+        selection_trust_coef: float = 0.0,
     ) -> None:
         self.beta_ind = check_float("beta_ind", beta_ind, minimum=0.0)
         self.beta_reg = check_float("beta_reg", beta_reg, minimum=0.0)
@@ -145,6 +146,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         self.balance_coef = check_float("balance_coef", balance_coef, minimum=0.0)
         self.coherence_coef = check_float("coherence_coef", coherence_coef, minimum=0.0)
         self.balance_horizon = check_int("balance_horizon", balance_horizon, minimum=1)
+        self.selection_trust_coef = check_float("selection_trust_coef", selection_trust_coef, minimum=0.0)
         self.balance_usage: np.ndarray | None = None  # the running mean alpha of the past rollouts (balance_horizon > 1)
         self.selection_grad_ratio = (
             None
@@ -371,6 +373,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
             reward_share_scale=getattr(self, "reward_share_scale", "none"),
             balance_coef=getattr(self, "balance_coef", 0.0),  # absent before 0.6
             coherence_coef=getattr(self, "coherence_coef", 0.0),
+            selection_trust_coef=getattr(self, "selection_trust_coef", 0.0),  # absent before 0.9
             balance_usage=self._running_usage(),
             balance_rate=1.0 / getattr(self, "balance_horizon", 1),  # absent before 0.9
         )
@@ -409,6 +412,7 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
         # the selection's terms are read (and checked) only when they are on
         logged_terms = _LOGGED_TERMS + ("balance_loss",) * (coefs.balance_coef > 0)
         logged_terms += ("coherence_loss",) * (coefs.coherence_coef > 0)
+        logged_terms += ("selection_trust_loss",) * (coefs.selection_trust_coef > 0)
 
         terms: dict[str, list[float]] = {}
         clip_fractions = []
@@ -463,6 +467,8 @@ class PrimitivesOnPolicyMixin(HookedOnPolicyAlgorithm):
             self.logger.record("train/balance_loss", np.mean(terms.get("balance_loss", [np.nan])))
         if coefs.coherence_coef > 0:
             self.logger.record("train/coherence_loss", np.mean(terms.get("coherence_loss", [np.nan])))
+        if coefs.selection_trust_coef > 0:
+            self.logger.record("train/selection_trust_loss", np.mean(terms.get("selection_trust_loss", [np.nan])))
         if clip_range is not None:  # PPO (SB3's A2C logs no approx_kl)
             self.logger.record("train/approx_kl", np.mean(approx_kl_divs) if approx_kl_divs else np.nan)
             self.logger.record("train/clip_fraction", np.mean(clip_fractions) if clip_fractions else np.nan)

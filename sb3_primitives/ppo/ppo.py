@@ -46,6 +46,10 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         selection's terms (information, reward share, balance, coherence) is scaled down to at most c times the norm
         of SB3's terms' (surrogate, value, entropy) before the two are summed and clipped (``max_grad_norm``), so that
         a sharp selection's gradient (multiplied by ``1 / tau``) cannot crowd out the policy's (docs/DESIGN.md §1)
+    :param selection_trust_coef: Weight of a trust region on the selection, ``KL(alpha_old(s) || alpha(s))`` with
+        ``alpha_old`` the rollout's (not in the paper: 0 is eq. 5; among the selection's terms for
+        ``selection_grad_ratio``): which primitive owns a state moves little within one update, as PPO's clip bounds
+        the policy (docs/DESIGN.md §1, "A trust region on the selection")
 
     The policy must be an ``InfoBottleneckEnsemblePolicy`` ("MlpPolicy", "CnnPolicy", "MultiInputPolicy").
     """
@@ -95,6 +99,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
         selection_grad_ratio: float | None = None,
+        selection_trust_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         if use_sde:
@@ -111,6 +116,7 @@ class PrimitivesPPO(PrimitivesOnPolicyMixin, SB3PPO):
             coherence_coef,
             balance_horizon,
             selection_grad_ratio,
+            selection_trust_coef,
         )
         super().__init__(
             policy,

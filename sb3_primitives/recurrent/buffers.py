@@ -33,6 +33,7 @@ class RecurrentPrimitivesRolloutBufferSamples(NamedTuple):
     returns_k: th.Tensor  # (B, K)
     env_rewards: th.Tensor  # (B,)
     previous_alphas: th.Tensor  # (B, K)
+    old_alphas: th.Tensor  # (B, K)
     sequence: SequenceInputs
 
 

@@ -65,6 +65,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
         coherence_coef: float = 0.0,
         balance_horizon: int = 1,
         selection_grad_ratio: float | None = None,
+        selection_trust_coef: float = 0.0,
         _init_setup_model: bool = True,
     ):
         super().__init__(
@@ -104,6 +105,7 @@ class RecurrentPrimitivesPPO(RecurrentPrimitivesOnPolicyMixin, PrimitivesPPO):
             coherence_coef=coherence_coef,
             balance_horizon=balance_horizon,
             selection_grad_ratio=selection_grad_ratio,
+            selection_trust_coef=selection_trust_coef,
             _init_setup_model=_init_setup_model,
         )
 
