@@ -239,15 +239,18 @@ def main(argv: list[str] | None = None) -> int:
     th.set_num_threads(args.threads)
     adaptation_rollouts(args)  # refuse a budget below one rollout before any training
     seeds = range(args.first_seed, args.first_seed + args.seeds)
+    results = []  # each seed's JSON printed as it is done (in seed order), so a stopped run keeps what it did
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(
             args.jobs, initializer=th.set_num_threads, initargs=(args.threads,)
         ) as pool:
-            results = pool.map(partial(run_seed, args), seeds)
+            for result in pool.imap(partial(run_seed, args), seeds):
+                results.append(result)
+                print(json.dumps(result), flush=True)
     else:
-        results = [run_seed(args, seed) for seed in seeds]
-    for result in results:
-        print(json.dumps(result), flush=True)
+        for seed in seeds:
+            results.append(run_seed(args, seed))
+            print(json.dumps(results[-1]), flush=True)
     mlsh = np.array([r["mlsh"] for r in results])
     flat = np.array([r["flat"] for r in results])
     summary: dict[str, Any] = dict(

@@ -252,3 +252,20 @@ def test_state_fingerprint_preset():
     assert module.fingerprint("ppo_cartpole", 64) == plain
     assert module.fingerprint("ppo_cartpole", 64, "competition")["params"] != plain["params"]
     assert module.fingerprint("option_critic_cartpole", 64, "competition") == module.fingerprint("option_critic_cartpole", 64)
+
+
+def test_mlsh_bandits_benchmark_prints_each_seed(tmp_path, capsys):
+    """benchmarks/mlsh_bandits.py at a tiny budget: each seed's JSON line before the summary, the result files."""
+    spec = importlib.util.spec_from_file_location("benchmarks_mlsh", os.path.join(ROOT, "benchmarks", "mlsh_bandits.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    out = str(tmp_path / "mlsh")
+    args = ["--seeds", "2", "--first-seed", "3", "--n-envs", "2", "--meta-tasks", "1", "--warmup", "1", "--train", "1"]
+    assert module.main([*args, "--adapt-budget", "100", "--eval-episodes", "2", "--batch-size", "100", "--out", out]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    seeds = [json.loads(line)["seed"] for line in lines if line.startswith("{")]
+    assert seeds == [3, 4] and lines[2].startswith("MLSH vs flat PPO")
+    with open(out + ".json") as f:
+        saved = json.load(f)
+    assert [r["seed"] for r in saved["seeds"]] == [3, 4] and saved["summary"]["n_seeds"] == 2
+    assert os.path.exists(out + ".txt")
