@@ -74,6 +74,8 @@ from learning import (
     save_results,
 )
 
+from sb3_primitives.envs.adapters import door_phase
+
 
 # --- labels ------------------------------------------------------------------------------------------------------------
 def _context(env: gym.Env) -> int:
@@ -98,14 +100,8 @@ def _goal(env: gym.Env) -> int:
 
 def _phase(env: gym.Env) -> int:
     """UnlockPickup: 0 key not carried and the door locked, 1 key carried and the door locked, 2 the door open."""
-    door = next(
-        (obj for obj in env.grid.grid if obj is not None and obj.type == "door"),  # type: ignore[attr-defined]
-        None,
-    )
-    if door is not None and door.is_open:
-        return 2
-    carrying = env.carrying  # type: ignore[attr-defined]
-    return 1 if carrying is not None and carrying.type == "key" else 0
+    phase = door_phase(env.grid, env.carrying)  # type: ignore[attr-defined]
+    return 0 if phase is None else phase
 
 
 LABELS: dict[str, Callable[[gym.Env], int]] = dict(context=_context, correct=_correct, room=_room, goal=_goal, phase=_phase)

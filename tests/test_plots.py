@@ -21,8 +21,10 @@ from sb3_primitives.analysis.callbacks import PrimitiveUsageCallback
 from sb3_primitives.analysis.logs import learning_curves, load_curve
 from sb3_primitives.analysis.plots import (
     embed_2d,
+    episode_to_show,
     information_over_training,
     plot_embedding,
+    plot_episode_activation,
     plot_information_over_training,
     plot_learning_curves,
     plot_spatial_usage,
@@ -204,7 +206,8 @@ def test_cli_plots_every_figure(logs, tmp_path, capsys):
     out = tmp_path / "out"
     args = parser.parse_args(["plot", logs["log_dir"], "--out", str(out), "--dpi", "50"])
     assert args.func(args) == 0
-    expected = ["embedding.png", "information_over_training.png", "spatial_usage.png", "usage_over_training.png"]
+    expected = ["embedding.png", "episode_activation.png", "information_over_training.png", "spatial_usage.png"]
+    expected.append("usage_over_training.png")
     assert sorted(os.listdir(out)) == [*expected, "usage_per_task.png"]
     args = parser.parse_args(["plot", logs["runs"], "--out", str(out), "--metric", "reward"])
     assert args.func(args) == 0 and os.path.getsize(out / "learning_curves.png") > 0
@@ -258,7 +261,8 @@ def test_plot_a_cli_run_folder_every_figure(tmp_path, capsys):
     capsys.readouterr()
     assert main(["plot", str(run), "--out", str(tmp_path / "figs"), "--dpi", "40"]) == 0
     expected = {"usage_over_training", "usage_per_task", "usage_over_training_eval", "usage_per_task_eval",
-                "information_over_training", "spatial_usage", "embedding", "learning_curves"}  # fmt: skip
+                "information_over_training", "spatial_usage", "embedding", "episode_activation",
+                "learning_curves"}  # fmt: skip
     assert {name[:-4] for name in os.listdir(tmp_path / "figs")} == expected
     assert capsys.readouterr().err == ""  # nothing missing: nothing said
 
@@ -380,3 +384,33 @@ def test_learning_curves_say_which_episodes_and_band_only_with_two_seeds(logs, t
     ax, note = figures[-1].axes[0], figures[-1].texts[0].get_text()
     assert ax.get_title().startswith("success rate of training rollouts")
     assert "progress.csv rollout/success_rate" in note and "the first points average the few episodes" in note
+
+
+def test_episode_activation(logs, tmp_path, figures):
+    """One episode's alpha, stacked, and the acting primitive; sub-task phases marked where the evaluation has them."""
+    evaluation = logs["evaluation"]
+    assert evaluation.task_phases is None  # Four-rooms has no door
+    first = int(np.flatnonzero(np.nan_to_num(evaluation.successes) > 0)[0]) if np.nansum(evaluation.successes) else 0
+    assert episode_to_show(evaluation) == first
+    path = plot_episode_activation(evaluation, str(tmp_path / "episode.png"), episode=1, dpi=40)
+    assert png_shape(path)[:2] == (128, 280)  # 7 x 3.2 inches at 40 dpi
+    ax, strip = figures[-1].axes[:2]
+    assert f"episode 1 of {len(evaluation.episode_returns)}" in ax.get_title()
+    assert f"({evaluation.episode_lengths[1]} steps" in ax.get_title()
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [f"primitive {i}" for i in range(K)]
+    acted = evaluation.chosen[evaluation.episode == 1]
+    np.testing.assert_allclose(strip.images[0].get_array()[0], np.array(primitive_colors(K))[acted])  # who acted, in order
+    with pytest.raises(ValueError, match="episode must be below the number of episodes"):
+        plot_episode_activation(evaluation, str(tmp_path / "bad.png"), episode=len(evaluation.episode_returns))
+    # hand-made phases: key not carried for 3 steps of episode 0, carried for 2, then the door open
+    steps = int(evaluation.episode_lengths[0])
+    phases = np.zeros(len(evaluation.chosen), dtype=np.int64)
+    phases[np.flatnonzero(evaluation.episode == 0)[3:5]] = 1
+    phases[np.flatnonzero(evaluation.episode == 0)[5:]] = 2
+    phased = dataclasses.replace(evaluation, task_phases=phases, successes=np.full_like(evaluation.successes, np.nan))
+    assert episode_to_show(phased) == 0  # no success: the first episode that reaches the furthest phase
+    plot_episode_activation(phased, str(tmp_path / "phases.png"), dpi=40)
+    ax = figures[-1].axes[0]
+    labels = [t.get_text() for t in ax.texts]
+    assert labels == ["key not carried, door locked", "key carried, door locked", "door open"][: 1 + (steps > 3) + (steps > 5)]
+    assert "success" not in ax.get_title()

@@ -7,6 +7,7 @@ import stable_baselines3 as sb3
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 
+import sb3_primitives
 from sb3_primitives.analysis.usage import (
     EVAL_FILE,
     UsageEvaluation,
@@ -19,7 +20,7 @@ from sb3_primitives.analysis.usage import (
     usage_per_task,
     usage_statistics,
 )
-from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
+from sb3_primitives.envs.adapters import door_phase, goal, grid_position, grid_walls, task_phase
 
 ENV_ID = "Primitives-FourRooms4Goals-v0"
 K = 3
@@ -157,6 +158,33 @@ def test_adapters_minigrid():
     walls = grid_walls(env, 0)
     assert walls.shape == (8, 8) and walls[0].all() and walls[:, 0].all() and not walls[y, x]
     np.testing.assert_array_equal(goal(env, 0, obs), obs["mission"][0])
+
+
+def test_adapters_door_phase(tmp_path):
+    """UnlockPickup's sub-task phase (key not carried / carried, door open), recorded per step by evaluate_usage."""
+    pytest.importorskip("minigrid")
+    from minigrid.core.world_object import Key
+
+    env = make_vec_env("Primitives-UnlockPickup-v0", n_envs=1, seed=0)
+    env.reset()
+    base = env.envs[0].unwrapped
+    assert task_phase(env, 0) == 0
+    base.carrying = Key("red")
+    assert task_phase(env, 0) == 1 == door_phase(base.grid, base.carrying)
+    door = next(obj for obj in base.grid.grid if obj is not None and obj.type == "door")
+    door.is_locked, door.is_open = False, True
+    assert task_phase(env, 0) == 2
+    pickup = make_vec_env("Primitives-Pickup-v0", n_envs=1, seed=0)
+    pickup.reset()
+    assert task_phase(pickup, 0) is None and task_phase(make_vec_env("CartPole-v1"), 0) is None
+    model = sb3_primitives.PPO("MultiInputPolicy", make_vec_env("Primitives-UnlockPickup-v0", n_envs=2, seed=0), n_steps=8,
+                               batch_size=16, policy_kwargs=dict(n_primitives=2, net_arch=[8]), seed=0)  # fmt: skip
+    evaluation = evaluate_usage(model, make_vec_env("Primitives-UnlockPickup-v0", n_envs=2, seed=1), n_episodes=2)
+    assert evaluation.task_phases.shape == evaluation.chosen.shape
+    assert set(np.unique(evaluation.task_phases)) <= {0, 1, 2}
+    assert (evaluation.task_phases[np.r_[0, np.flatnonzero(np.diff(evaluation.episode)) + 1]] == 0).all()  # starts
+    evaluation.save(str(tmp_path / "eval.npz"))
+    np.testing.assert_array_equal(UsageEvaluation.load(str(tmp_path / "eval.npz")).task_phases, evaluation.task_phases)
 
 
 def test_normalized_mutual_information():

@@ -9,6 +9,9 @@ function                                 shows                                  
 :func:`plot_information_over_training`   information cost L_k per primitive and H(alpha) over training   eqs. 1, 2
 :func:`plot_spatial_usage`               grid map coloured by the primitive acting in each cell          "spatial
                                                                                                          decomposition"
+:func:`plot_episode_activation`          alpha per primitive and the acting primitive over one           imitation
+                                         evaluation episode, its sub-task phases marked (MiniGrid with   snapshots,
+                                         a locked door)                                                  bottom row
 :func:`plot_embedding`                   2-D embedding (PCA; t-SNE with scikit-learn) of states, goals   fig. 6
                                          and actions, coloured by the acting primitive
 :func:`plot_learning_curves`             success rate (or return) vs frames, mean and 95% band over      figs. 2-5
@@ -77,7 +80,8 @@ from sb3_primitives.analysis.usage import (
     usage_over_training,
     usage_per_task,
 )
-from sb3_primitives.common.checks import check_choice
+from sb3_primitives.common.checks import check_choice, check_int
+from sb3_primitives.envs.adapters import DOOR_PHASES
 
 #: which steps the usage records of each phase count, for the titles
 _PHASE_TEXT = {"train": "training rollouts", "eval": "evaluation episodes"}
@@ -446,6 +450,79 @@ _HOW = {
 }
 
 
+def episode_to_show(evaluation: UsageEvaluation) -> int:
+    """
+    :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`
+    :return: The episode :func:`plot_episode_activation` draws by default: the first successful one; else the first
+        that reaches the furthest sub-task phase (with ``task_phases``); else the first
+    """
+    successes = np.nan_to_num(np.asarray(evaluation.successes, dtype=float), nan=0.0)
+    if (successes > 0).any():
+        return int(np.flatnonzero(successes > 0)[0])
+    if evaluation.task_phases is not None and len(evaluation.task_phases):
+        furthest = evaluation.task_phases.max()
+        return int(evaluation.episode[np.flatnonzero(evaluation.task_phases == furthest)[0]])
+    return 0
+
+
+def plot_episode_activation(
+    evaluation: UsageEvaluation | str,
+    path: str,
+    episode: int | None = None,
+    figsize: tuple[float, float] = (7.0, 3.2),
+    dpi: int = 100,
+) -> str:
+    """
+    One evaluation episode step by step: each primitive's alpha, stacked, and below it the primitive that acted; with
+    sub-task phases (MiniGrid tasks with a locked door: key not carried, key carried, door open) their changes are
+    marked, so one sees whether the acting primitive changes with the sub-task (as the bottom row of the paper's
+    motion-imitation snapshots shows the probability of selecting each primitive over a motion).
+
+    :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`, or its ``.npz``
+    :param path: PNG to write
+    :param episode: Which episode (default: :func:`episode_to_show`)
+    :param figsize: Figure size (inches)
+    :param dpi: Dots per inch
+    :return: ``path``
+    """
+    evaluation = load_evaluation(evaluation)
+    n_episodes = len(evaluation.episode_returns)
+    episode = episode_to_show(evaluation) if episode is None else check_int("episode", episode, minimum=0)
+    if episode >= n_episodes:
+        raise ValueError(f"episode must be below the number of episodes, {n_episodes}, got {episode}")
+    steps = np.flatnonzero(evaluation.episode == episode)
+    alphas, chosen = evaluation.alphas[steps], evaluation.chosen[steps]
+    k, t = evaluation.n_primitives, np.arange(len(steps))
+    colors = primitive_colors(k)
+    fig, (ax, strip) = plt.subplots(2, 1, figsize=figsize, sharex=True, gridspec_kw=dict(height_ratios=[4, 1]))
+    ax.stackplot(t, alphas.T, colors=colors, step="post", labels=[f"primitive {i}" for i in range(k)])
+    ax.set_ylim(0, 1)
+    ax.set_xlim(0, max(len(steps), 1))
+    ax.set_ylabel("alpha")
+    strip.imshow(np.array(colors)[chosen][None], aspect="auto", interpolation="nearest", extent=(0, len(steps), 0, 1))
+    strip.set_yticks([])
+    strip.set_ylabel("acts", rotation=0, ha="right", va="center")
+    strip.set_xlabel("step of the episode")
+    if evaluation.task_phases is not None:
+        phases = evaluation.task_phases[steps]
+        changes = [0, *(np.flatnonzero(np.diff(phases)) + 1).tolist()]
+        for start in changes:
+            for axis in (ax, strip):
+                axis.axvline(start, color="black", linewidth=1.0, linestyle="--")
+            name = DOOR_PHASES[int(phases[start])] if 0 <= int(phases[start]) < len(DOOR_PHASES) else str(phases[start])
+            ax.text(start + 0.5, 0.97, name, fontsize="x-small", va="top", rotation=90, color="black")
+    success = evaluation.successes[episode]
+    outcome = "" if np.isnan(success) else (", success" if success > 0 else ", no success")
+    ax.set_title(
+        f"selection over evaluation episode {episode} of {n_episodes} "
+        f"({len(steps)} steps, return {evaluation.episode_returns[episode]:.3g}{outcome})",
+        fontsize="medium",
+    )
+    ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="small")
+    fig.tight_layout()
+    return figures.save_figure(fig, path, dpi)
+
+
 def _say(message: str) -> None:
     print(f"sb3-primitives plot: {message}", file=sys.stderr)
 
@@ -461,7 +538,8 @@ def plot_log_dir(
     """
     Write every figure ``log_dir`` has data for: usage over training and per task, and the information cost and
     H(alpha) over training (``primitive_usage.jsonl``, else the algorithm's keys in ``progress.csv``); usage during
-    evaluation, the spatial map and the embedding (``phase="eval"`` records, ``usage_eval.npz``); learning curves (a
+    evaluation, the spatial map, the embedding and one evaluation episode's selection step by step (``phase="eval"``
+    records, ``usage_eval.npz``); learning curves (a
     run folder of ``sb3-primitives train``, rl-zoo3 or SB3, or a ``ROOT/<method>/<seed>/`` layout; see
     :mod:`sb3_primitives.analysis.logs`). Each figure that cannot be drawn is said on stderr, with how to get its data.
 
@@ -518,8 +596,9 @@ def plot_log_dir(
         else:
             say(f"no spatial map: {EVAL_FILE} has no agent positions (the env is not a grid: MiniGrid, Four-rooms)")
         written.append(plot_embedding(evaluation, os.path.join(out_dir, "embedding.png"), method=method, dpi=dpi))
+        written.append(plot_episode_activation(evaluation, os.path.join(out_dir, "episode_activation.png"), dpi=dpi))
     else:
-        say(f"no spatial map / embedding: no {EVAL_FILE} in {log_dir!r} ({_HOW[EVAL_FILE]})")
+        say(f"no spatial map / embedding / episode activation: no {EVAL_FILE} in {log_dir!r} ({_HOW[EVAL_FILE]})")
     if is_runs_root(log_dir) or has_curve(log_dir):
         written.extend(_learning_curve(log_dir, os.path.join(out_dir, "learning_curves.png"), metric, dpi, say))
     else:
@@ -549,10 +628,12 @@ __all__ = [
     "EMBEDDING_KINDS",
     "EMBEDDING_METHODS",
     "embed_2d",
+    "episode_to_show",
     "information_over_training",
     "learning_curves",
     "load_curve",
     "plot_embedding",
+    "plot_episode_activation",
     "plot_information_over_training",
     "plot_learning_curves",
     "plot_log_dir",

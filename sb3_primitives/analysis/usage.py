@@ -46,7 +46,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from sb3_primitives.analysis.usage_stats import normalized_mutual_information, specialization_statistics, usage_statistics
 from sb3_primitives.common.checks import check_choice, check_int, check_optional
 from sb3_primitives.common.files import corrupt_file, save_atomic
-from sb3_primitives.envs.adapters import goal, grid_position, grid_walls
+from sb3_primitives.envs.adapters import goal, grid_position, grid_walls, task_phase
 
 USAGE_FILE = "primitive_usage.jsonl"
 EVAL_FILE = "usage_eval.npz"
@@ -244,6 +244,8 @@ class UsageEvaluation:
     :param episode_returns: Undiscounted return of each finished episode
     :param episode_lengths: Length of each finished episode
     :param successes: ``info["is_success"]`` at the end of each finished episode (NaN where the env does not set it)
+    :param task_phases: Sub-task phase of each step ``(N,)`` (MiniGrid tasks with a locked door:
+        :func:`~sb3_primitives.envs.adapters.door_phase`), or None (other envs; files saved before 0.9)
     """
 
     observations: np.ndarray
@@ -259,6 +261,7 @@ class UsageEvaluation:
     episode_returns: np.ndarray
     episode_lengths: np.ndarray
     successes: np.ndarray
+    task_phases: np.ndarray | None = None
 
     @property
     def n_primitives(self) -> int:
@@ -429,6 +432,7 @@ def evaluate_usage(
                     info_costs=step.info_costs[i].cpu().numpy(),
                     positions=grid_position(env, i),
                     goals=goal(env, i, obs),
+                    task_phases=task_phase(env, i),
                 )
             )
         step_actions = actions_np
@@ -472,6 +476,7 @@ def evaluate_usage(
         positions=stack("positions"),
         goals=stack("goals"),
         walls=walls,
+        task_phases=stack("task_phases"),
         episode_returns=np.array(ep_returns),
         episode_lengths=np.array(ep_lengths, dtype=np.int64),
         successes=np.array(ep_success),

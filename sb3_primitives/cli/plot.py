@@ -20,7 +20,8 @@ EMBEDDING_METHODS = ("pca", "tsne")
 DESCRIPTION = (
     "Write every figure ``log_dir`` has data for: usage over training and per task, and the information cost and "
     "H(alpha) over training (``primitive_usage.jsonl``, else the algorithm's keys in ``progress.csv``); usage during "
-    'evaluation, the spatial map and the embedding (``phase="eval"`` records, ``usage_eval.npz``); learning curves (a '
+    "evaluation, the spatial map, the embedding and one evaluation episode's selection step by step "
+    '(``phase="eval"`` records, ``usage_eval.npz``); learning curves (a '
     "run folder of ``sb3-primitives train``, rl-zoo3 or SB3, or a ``ROOT/<method>/<seed>/`` layout; see "
     ":mod:`sb3_primitives.analysis.logs`). Each figure that cannot be drawn is said on stderr, with how to get its data."
 )

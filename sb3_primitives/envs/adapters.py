@@ -1,4 +1,5 @@
-"""What a VecEnv of the grid tasks tells about the agent beyond its observation: its cell, the walls, the goal.
+"""What a VecEnv of the grid tasks tells about the agent beyond its observation: its cell, the walls, the goal, the
+sub-task it is in.
 
 Used by :func:`sb3_primitives.analysis.usage.evaluate_usage` (where each primitive acts). MiniGrid envs expose ``agent_pos``
 (x, y) and ``grid``; Four-rooms exposes ``cells`` (the free cells, ``(row, col)``) and ``state`` (an index into them).
@@ -79,4 +80,37 @@ def goal(env: VecEnv, index: int, obs: Any) -> np.ndarray | None:
     return None
 
 
-__all__ = ["goal", "grid_position", "grid_walls"]
+#: :func:`door_phase`'s values
+DOOR_PHASES = ("key not carried, door locked", "key carried, door locked", "door open")
+
+
+def door_phase(grid: Any, carrying: Any) -> int | None:
+    """
+    The sub-task phase of a MiniGrid task with a locked door (Unlock, UnlockPickup): 0 the key not carried and the
+    door locked, 1 the key carried and the door locked, 2 the door open (:data:`DOOR_PHASES`).
+
+    :param grid: The env's ``grid`` (a MiniGrid ``Grid``)
+    :param carrying: The env's ``carrying`` (the object held, or None)
+    :return: The phase, or None when the grid has no door
+    """
+    door = next((obj for obj in getattr(grid, "grid", ()) if obj is not None and obj.type == "door"), None)
+    if door is None:
+        return None
+    if door.is_open:
+        return 2
+    return 1 if carrying is not None and carrying.type == "key" else 0
+
+
+def task_phase(env: VecEnv, index: int) -> int | None:
+    """
+    :param env: The VecEnv
+    :param index: Which of its envs
+    :return: :func:`door_phase` of a MiniGrid env with a door, else None
+    """
+    grid = _get_attr(env, "grid", index)
+    if grid is None or not hasattr(grid, "encode"):
+        return None
+    return door_phase(grid, _get_attr(env, "carrying", index))
+
+
+__all__ = ["DOOR_PHASES", "door_phase", "goal", "grid_position", "grid_walls", "task_phase"]
