@@ -410,7 +410,13 @@ def test_episode_activation(logs, tmp_path, figures):
     phased = dataclasses.replace(evaluation, task_phases=phases, successes=np.full_like(evaluation.successes, np.nan))
     assert episode_to_show(phased) == 0  # no success: the first episode that reaches the furthest phase
     plot_episode_activation(phased, str(tmp_path / "phases.png"), dpi=40)
-    ax = figures[-1].axes[0]
-    labels = [t.get_text() for t in ax.texts]
-    assert labels == ["key not carried, door locked", "key carried, door locked", "door open"][: 1 + (steps > 3) + (steps > 5)]
+    ax, strip = figures[-1].axes[:2]
+    rows = strip.images[0].get_array()  # (2, steps, 3): who acted, then the phase's grey
+    np.testing.assert_allclose(rows[1, :, 0], np.array([0.85, 0.55, 0.25])[phases[evaluation.episode == 0]])
+    assert [t.get_text() for t in strip.get_legend().get_texts()] == [
+        "key not carried, door locked",
+        "key carried, door locked",
+        "door open",
+    ]
+    assert [line.get_xdata()[0] for line in ax.lines] == [x for x in (3, 5) if x < steps]  # the phase changes
     assert "success" not in ax.get_title()

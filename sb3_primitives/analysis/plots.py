@@ -450,6 +450,10 @@ _HOW = {
 }
 
 
+#: the phase row's greys, one per :data:`~sb3_primitives.envs.adapters.DOOR_PHASES` entry
+_PHASE_GREYS = (0.85, 0.55, 0.25)
+
+
 def episode_to_show(evaluation: UsageEvaluation) -> int:
     """
     :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`
@@ -474,8 +478,9 @@ def plot_episode_activation(
 ) -> str:
     """
     One evaluation episode step by step: each primitive's alpha, stacked, and below it the primitive that acted; with
-    sub-task phases (MiniGrid tasks with a locked door: key not carried, key carried, door open) their changes are
-    marked, so one sees whether the acting primitive changes with the sub-task (as the bottom row of the paper's
+    sub-task phases (MiniGrid tasks with a locked door: key not carried, key carried, door open) a row of greys below
+    gives the phase of each step and dashed lines its changes, so one sees whether the acting primitive changes with
+    the sub-task (as the bottom row of the paper's
     motion-imitation snapshots shows the probability of selecting each primitive over a motion).
 
     :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`, or its ``.npz``
@@ -494,23 +499,28 @@ def plot_episode_activation(
     alphas, chosen = evaluation.alphas[steps], evaluation.chosen[steps]
     k, t = evaluation.n_primitives, np.arange(len(steps))
     colors = primitive_colors(k)
-    fig, (ax, strip) = plt.subplots(2, 1, figsize=figsize, sharex=True, gridspec_kw=dict(height_ratios=[4, 1]))
-    ax.stackplot(t, alphas.T, colors=colors, step="post", labels=[f"primitive {i}" for i in range(k)])
+    n_rows = 1 + (evaluation.task_phases is not None)
+    fig, (ax, strip) = plt.subplots(2, 1, figsize=figsize, sharex=True, gridspec_kw=dict(height_ratios=[4, n_rows]))
+    # step t's alpha drawn over [t, t + 1): the last row once more closes the last step
+    edges, heights = np.append(t, len(steps)), np.concatenate([alphas, alphas[-1:]]).T
+    ax.stackplot(edges, heights, colors=colors, step="post", labels=[f"primitive {i}" for i in range(k)])
     ax.set_ylim(0, 1)
     ax.set_xlim(0, max(len(steps), 1))
     ax.set_ylabel("alpha")
-    strip.imshow(np.array(colors)[chosen][None], aspect="auto", interpolation="nearest", extent=(0, len(steps), 0, 1))
-    strip.set_yticks([])
-    strip.set_ylabel("acts", rotation=0, ha="right", va="center")
+    rows, names = [np.array(colors)[chosen]], ["acts"]
+    handles: list[Any] = []
+    if evaluation.task_phases is not None:  # a second row, one grey per phase (explained in the legend)
+        phases = np.clip(evaluation.task_phases[steps], 0, len(_PHASE_GREYS) - 1)
+        rows.append(np.repeat(np.array(_PHASE_GREYS)[phases, None], 3, axis=1))
+        names.append("phase")
+        handles = [Patch(color=(grey,) * 3, label=DOOR_PHASES[i]) for i, grey in enumerate(_PHASE_GREYS)]
+        for change in np.flatnonzero(np.diff(phases)) + 1:
+            ax.axvline(change, color="black", linewidth=0.8, linestyle="--")
+    strip.imshow(np.stack(rows), aspect="auto", interpolation="nearest", extent=(0, len(steps), len(rows), 0))
+    strip.set_yticks(np.arange(len(rows)) + 0.5, names)
     strip.set_xlabel("step of the episode")
-    if evaluation.task_phases is not None:
-        phases = evaluation.task_phases[steps]
-        changes = [0, *(np.flatnonzero(np.diff(phases)) + 1).tolist()]
-        for start in changes:
-            for axis in (ax, strip):
-                axis.axvline(start, color="black", linewidth=1.0, linestyle="--")
-            name = DOOR_PHASES[int(phases[start])] if 0 <= int(phases[start]) < len(DOOR_PHASES) else str(phases[start])
-            ax.text(start + 0.5, 0.97, name, fontsize="x-small", va="top", rotation=90, color="black")
+    if handles:
+        strip.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize="x-small")
     success = evaluation.successes[episode]
     outcome = "" if np.isnan(success) else (", success" if success > 0 else ", no success")
     ax.set_title(
