@@ -1,0 +1,40 @@
+"""Diagnostic patch: every decoder also learns, from every state, the advantage-weighted log-prob of the action taken
+(``AUX * -mean_B A_norm mean_k log pi_k(a | z_k)``, among SB3's terms), so that the decoders agree where the acting
+primitive switches. Usage: AUX=1 python decoder_all_states.py benchmarks/learning.py ARGS"""
+
+import os
+import runpy
+import sys
+
+from sb3_primitives.common import losses, policies
+
+AUX = float(os.environ["AUX"])
+_orig_eval = policies.InfoBottleneckEnsemblePolicy.evaluate_primitives
+_orig_losses = losses.primitive_losses
+
+
+def evaluate_primitives(self, *args, **kwargs):
+    out = _orig_eval(self, *args, **kwargs)
+    self._last_log_pi = out[2]
+    return out
+
+
+def primitive_losses(policy, rollout_data, surrogate, coefs, clip_range_vf=None):
+    result = _orig_losses(policy, rollout_data, surrogate, coefs, clip_range_vf)
+    adv = rollout_data.advantages
+    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    aux = -(adv.unsqueeze(-1) * policy._last_log_pi).mean()
+    result["loss"] = result["loss"] + AUX * aux
+    result["policy_loss"] = result["policy_loss"] + AUX * aux
+    return result
+
+
+policies.InfoBottleneckEnsemblePolicy.evaluate_primitives = evaluate_primitives
+losses.primitive_losses = primitive_losses
+import sb3_primitives.common.on_policy as on_policy  # noqa: E402
+
+on_policy.primitive_losses = primitive_losses
+if __name__ == "__main__":
+    script = sys.argv[1]
+    sys.argv = [script, *sys.argv[2:]]
+    runpy.run_path(script, run_name="__main__")
