@@ -50,8 +50,8 @@ def plot_episode_activation(
     One evaluation episode step by step: each primitive's alpha, stacked, and below it the primitive that acted; with
     sub-task phases (MiniGrid tasks with a locked door: key not carried, key carried, door open) a row of greys below
     gives the phase of each step and dashed lines its changes, so one sees whether the acting primitive changes with
-    the sub-task (as the bottom row of the paper's
-    motion-imitation snapshots shows the probability of selecting each primitive over a motion).
+    the sub-task (as the bottom row of the paper's motion-imitation snapshots shows the probability of selecting each
+    primitive over a motion).
 
     :param evaluation: A :class:`~sb3_primitives.analysis.usage.UsageEvaluation`, or its ``.npz``
     :param path: PNG to write

@@ -176,9 +176,7 @@ def coherence_loss(log_alpha: th.Tensor, previous_alpha: th.Tensor) -> th.Tensor
     has_previous = previous_alpha.sum(-1) > 0.5
     if not bool(has_previous.any()):
         return th.zeros((), device=log_alpha.device)
-    target = previous_alpha[has_previous]
-    kl = (target * (th.log(target.clamp_min(1e-12)) - log_alpha[has_previous])).sum(-1)
-    return kl.mean()
+    return selection_trust_loss(log_alpha[has_previous], previous_alpha[has_previous])  # the same KL to a fixed target
 
 
 def selection_trust_loss(log_alpha: th.Tensor, old_alpha: th.Tensor) -> th.Tensor:
