@@ -1,6 +1,7 @@
 """Diagnostic patch: every decoder also learns, from every state, the advantage-weighted log-prob of the action taken
 (``AUX * -mean_B A_norm mean_k log pi_k(a | z_k)``, among SB3's terms), so that the decoders agree where the acting
-primitive switches. Usage: AUX=1 python decoder_all_states.py benchmarks/learning.py ARGS"""
+primitive switches (docs/DESIGN.md §1). Usage: AUX=1 python benchmarks/results/pendulum_decoder_all_states_v0_9.py
+benchmarks/learning.py --cases pendulum-ppo ..."""
 
 import os
 import runpy
