@@ -1,10 +1,12 @@
-"""Diagnostic patch (docs/DESIGN.md §1, "What a sharp partition costs Pendulum"): the decoders also learn as a
-uniform mixture, ``AUX * -mean_B A_norm log sum_k pi_k(a | z_k)`` among SB3's terms, so each decoder's gradient at
-a state is weighted by its uniform-mixture responsibility ``pi_k(a) / sum_j pi_j(a)`` whatever alpha is there (a
-decoder that could not have taken the action gets none; compare pendulum_decoder_all_states_v0_9.py, which weighs
-every decoder alike). Usage::
+"""Diagnostic patch (docs/DESIGN.md §1, "What a sharp partition costs Pendulum"): the decoders also learn from every
+state, whatever alpha is there, so that they agree where the acting primitive switches; ``AUX`` times, among SB3's
+terms, with the normalised advantage ``A``:
 
-    AUX=1 python benchmarks/results/pendulum_decoder_uniform_mixture_v0_9.py benchmarks/learning.py --cases pendulum-ppo ...
+- ``FORM=all`` (pendulum_decoder_aux_v0_9.json): ``-mean_B A mean_k log pi_k(a | z_k)``, every decoder alike;
+- ``FORM=mixture``: ``-mean_B A log sum_k pi_k(a | z_k)``, each decoder weighted by its responsibility under a
+  uniform mixture (diverged on seeds 0 and 1: no result file).
+
+    FORM=all AUX=1 python benchmarks/results/pendulum_decoder_aux_v0_9.py benchmarks/learning.py --cases pendulum-ppo ...
 """
 
 import os
@@ -16,6 +18,9 @@ import torch as th
 from sb3_primitives.common import losses, policies
 
 AUX = float(os.environ["AUX"])
+FORM = os.environ["FORM"]
+if FORM not in ("all", "mixture"):
+    raise SystemExit(f"FORM must be 'all' or 'mixture', got {FORM!r}")
 _orig_eval = policies.InfoBottleneckEnsemblePolicy.evaluate_primitives
 _orig_losses = losses.primitive_losses
 
@@ -30,7 +35,10 @@ def primitive_losses(policy, rollout_data, surrogate, coefs, clip_range_vf=None)
     result = _orig_losses(policy, rollout_data, surrogate, coefs, clip_range_vf)
     adv = rollout_data.advantages
     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-    aux = -(adv * th.logsumexp(policy._last_log_pi, dim=-1)).mean()  # the decoders as a uniform mixture
+    if FORM == "all":
+        aux = -(adv.unsqueeze(-1) * policy._last_log_pi).mean()
+    else:
+        aux = -(adv * th.logsumexp(policy._last_log_pi, dim=-1)).mean()
     result["loss"] = result["loss"] + AUX * aux
     result["policy_loss"] = result["policy_loss"] + AUX * aux
     return result
